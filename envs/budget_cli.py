@@ -48,6 +48,7 @@ class MotionSummary:
     distance_m : m -- distance travelled
     max_speed_mps : m/s
     moves, accelerates, turns, rotates : what the plan does within the window
+    speed_profile : ((t_s, speed_mps), ...) -- the planned forward speed, linear between knots (extension)
     """
 
     duration_s: float
@@ -63,6 +64,7 @@ class MotionSummary:
     accelerates: bool
     turns: bool
     rotates: bool
+    speed_profile: tuple = ()
 
 
 def _segments(manoeuvres, heading_deg: float) -> list[tuple[float, float, float, float, float, float, str]]:
@@ -135,6 +137,10 @@ def motion_summary(manoeuvres, duration_s: float, heading_deg: float = 0.0) -> M
         horizontal_accel_mps2=float(np.linalg.norm(v_n[-1] - v_n[0])) / T,
         distance_m=dist, max_speed_mps=float(u.max()), moves=bool(moving.any()),
         accelerates="accelerate" in kinds, turns="turn" in kinds, rotates="rotate" in kinds,
+        speed_profile=tuple((round(float(tk), 9), round(float(uk), 9)) for tk, uk in
+                            zip(np.append(0.0, [min(s[1], T) for s in segs]),
+                                np.append(0.0, [np.interp(min(s[1], T), s[:2], s[2:4]) for s in segs]),
+                                strict=True)) + (() if segs and segs[-1][1] >= T else ((T, 0.0),)),
     )
 
 
@@ -193,14 +199,24 @@ def budget_inputs(sc, method: str | None = None, duration_s: float | None = None
         speed_change_time_s=ms.speed_change_time_s, mean_speed_mps=ms.mean_speed_mps,
     )
     aid = sc.aiding
+    st = sc.strategy
+    kw.update(speed_profile=ms.speed_profile,
+              initial_heading_sigma_rad=math.radians(st.initial_heading_sigma_deg or 2.0),
+              zupt_sigma_mps=st.zupt_sigma_mps if st.zupt else None, zupt_rate_hz=1.0 / st.static_window_s,
+              nhc_sigma_mps=st.nhc_sigma_mps)
     if "gnss" in aid:
-        kw["gnss_horizontal_sigma_m"] = float(aid["gnss"].horizontal_sigma_m)
+        gn = aid["gnss"]
+        kw["gnss_horizontal_sigma_m"] = float(gn.horizontal_sigma_m)
+        kw["gnss_rate_hz"] = float(gn.rate_hz)
+        if st.use_gnss_velocity:
+            kw["gnss_velocity_sigma_mps"] = float(gn.velocity_sigma_mps)
     if "dual_antenna" in aid:
         da = aid["dual_antenna"]
         kw["dual_antenna_baseline_m"] = da.baseline_m or _site_separation_m(sc.vehicle.kind, "antenna1", "antenna2")
         kw["dual_antenna_relative_sigma_m"] = float(da.relative_sigma_m)
     if "odometer" in aid:
         kw["odometer_noise_mps"] = float(aid["odometer"].noise_mps)
+        kw["nhc_rate_hz"] = float(aid["odometer"].rate_hz)
     if "magnetometer" in aid:
         kw["magnetometer_bias_nt"], kw["magnetic_disturbance_nt"], kw["horizontal_field_nt"] = \
             _magnetometer_inputs(sc, aid["magnetometer"])

@@ -42,17 +42,16 @@ fixed biases are projected with ``heading_rad``):
   Eq. 36 with the instability); fixed biases are estimated by the rotation (no row);
 * ``magnetometer``: bias (Eq. 41) and disturbances (Eq. 42) plus the ``level`` rows;
 * ``dual-antenna``: Eq. 44 plus the ``level`` rows;
-* ``gnss-inmotion``: approximate GNSS velocity resolution over the speed change
-  (Eq. 45-46, :func:`~alignlab.estimator.budget.gnss_inmotion_heading_sigma_rad`),
-  and the gyro ARW heading walk since then, ``ARW sqrt(t_after)`` (not a paper
-  formula: the paper says the heading is not observed on the straight line that
-  follows and that the gyros limit the result); roll/pitch from the accel bias
-  instability (Eq. 6, external sensor);
-* ``gnss-odometer``: Eq. 48-49 with ``sqrt(2) sigma_GNSS`` over the distance
-  ``mean_speed_mps (duration_s - static_time_s)``, and the ARW walk of the end
-  heading from the window's mean heading, ``ARW sqrt(T/3)`` (not in the paper);
-  roll/pitch Eq. 6.  Odometer noise is along-track and does not enter Eq. 48 at
-  first order (no row);
+* ``gnss-inmotion``: the lateral-channel covariance analysis of
+  :mod:`~alignlab.estimator.budget_motion` over the planned speed profile (Eq.
+  45-46 with the paper's three factors: GNSS position noise, accelerometer noise,
+  and gyro noise through the roll it makes; zero-velocity updates while still if
+  the strategy uses them); roll/pitch from the accel bias instability (Eq. 6,
+  external sensor);
+* ``gnss-odometer``: the same analysis with the zero lateral body velocity of the
+  odometer-aided car (Eq. 47-49: the heading shows as ``dP = dH V t`` on a straight
+  line); roll/pitch Eq. 6.  Odometer noise is along-track and does not enter Eq. 48
+  at first order (no row);
 * ``free-inertial`` (true start): no paper rule gives the initial error (it is
   zero); the rows are the drift over ``duration_s`` (not paper rules): heading
   from the vertical gyro bias (``b_U t``) and ARW (``ARW sqrt(t)``), tilt from the
@@ -135,6 +134,50 @@ class BudgetInputs:
     horizontal_field_nt: float | None = None
     odometer_noise_mps: float | None = None
     speed_change_time_s: float = 0.0
+    #: extensions for the displacement methods (budget_motion): the planned forward speed
+    #: profile ((t_s, speed_mps) knots; None: built from the static time and the first ramp),
+    #: GNSS rate, the filter's prior heading sigma, ZUPT and non-holonomic sigmas (None: off)
+    speed_profile: tuple | None = None
+    gnss_rate_hz: float = 1.0
+    initial_heading_sigma_rad: float = math.radians(2.0)
+    zupt_sigma_mps: float | None = None
+    nhc_sigma_mps: float | None = None
+    nhc_rate_hz: float = 10.0
+    zupt_rate_hz: float = 2.0
+    gnss_velocity_sigma_mps: float | None = None
+
+
+def _displacement_row(inp: BudgetInputs, nhc: bool) -> dict:
+    """Heading one-sigma of a GNSS-aided run by the lateral-channel covariance (Eq. 45-49)."""
+    from .budget_motion import lateral_channel_heading_sigma
+
+    sp = _need(inp, "gnss_horizontal_sigma_m", "gnss.horizontal_sigma_m")
+    if inp.speed_profile is not None:
+        t_k, u_k = (np.asarray(x, dtype=float) for x in zip(*inp.speed_profile, strict=True))
+    else:
+        # still, then the first ramp (or a step to the mean speed), then constant speed
+        t0, t1 = inp.static_time_s, inp.static_time_s + inp.speed_change_time_s
+        v = inp.speed_change_mps or inp.mean_speed_mps
+        t_k = np.array([0.0, t0, t1, max(inp.duration_s, t1)])
+        u_k = np.array([0.0, 0.0, v, v])
+    if not np.any(u_k > 0) or t_k[-1] <= 0:
+        raise ConfigError(f"{inp.method} needs motion: the planned speed stays 0 over {inp.duration_s} s",
+                          key="manoeuvre")
+    nhc_sigma = None
+    if nhc:
+        # the constraint comes at the odometer rate; the recursion steps at the GNSS fixes
+        nhc_sigma = (inp.nhc_sigma_mps or 0.05) * math.sqrt(inp.gnss_rate_hz / inp.nhc_rate_hz)
+    zupt_sigma = None
+    if inp.zupt_sigma_mps is not None:
+        zupt_sigma = inp.zupt_sigma_mps * math.sqrt(inp.gnss_rate_hz / inp.zupt_rate_hz)
+    lat = B.eq3_tilt_error_from_accel_bias_rad(inp.accel_bias_repeatability_mps2, inp.lat_rad, inp.h_m)
+    res = lateral_channel_heading_sigma(
+        t_k, u_k, gnss_sigma_m=sp, gnss_rate_hz=inp.gnss_rate_hz, gyro_arw_rpss=inp.gyro_arw_rpss,
+        accel_vrw_mpsps=inp.accel_vrw_mpsps, initial_heading_sigma_rad=inp.initial_heading_sigma_rad,
+        initial_roll_sigma_rad=max(float(lat), 1e-4), zupt_sigma_mps=zupt_sigma, nhc_sigma_mps=nhc_sigma,
+        gnss_velocity_sigma_mps=inp.gnss_velocity_sigma_mps, gyro_bias_sigma_rps=inp.gyro_bias_repeatability_rps)
+    src = "lateral channel: GNSS, VRW, roll from ARW" + (", odometer NHC" if nhc else "")
+    return _row(src, "Eq. 47-49" if nhc else "Eq. 45-46", "sigma", heading=res.final_rad)
 
 
 def _vec3(x, key: str) -> np.ndarray:
@@ -307,29 +350,18 @@ def _rows(inp: BudgetInputs) -> tuple[list[dict], list[str]]:
         return [_row("dual-antenna relative position error", "Eq. 44", "sigma",
                      heading=B.eq44_heading_sigma_rad(rel, base))] + _level_rows(inp), notes
     if m == "gnss-inmotion":
-        sp = _need(inp, "gnss_horizontal_sigma_m", "gnss.horizontal_sigma_m")
-        after = inp.duration_s - inp.static_time_s - inp.speed_change_time_s
-        sh = B.gnss_inmotion_heading_sigma_rad(sp, inp.speed_change_mps, inp.static_time_s, after)
-        notes.append("gnss-inmotion: approximate (GNSS velocity from two fixes over the windows before/after the "
-                     "speed change, Eq. 45); tilt and gyro bias are not included")
-        rows = [_row("GNSS velocity resolution over the speed change", "Eq. 45-46", "sigma", heading=sh),
-                _row("gyro ARW since the speed change", "not in paper", "sigma",
-                     heading=inp.gyro_arw_rpss * math.sqrt(after))]
-        return rows + _instability_level_rows(inp), notes
+        notes.append("gnss-inmotion: lateral-channel covariance analysis (budget_motion); gyro and accel bias "
+                     "instability, scale factors and turns are not included")
+        return [_displacement_row(inp, nhc=False)] + _instability_level_rows(inp), notes
     if m == "gnss-odometer":
-        sp = _need(inp, "gnss_horizontal_sigma_m", "gnss.horizontal_sigma_m")
         _need(inp, "odometer_noise_mps", "odometer.noise_mps")
         t = inp.duration_s - inp.static_time_s
         if inp.mean_speed_mps <= 0 or t <= 0:
             raise ConfigError(f"gnss-odometer needs motion: mean speed {inp.mean_speed_mps} m/s over {t} s",
                               key="manoeuvre")
-        notes.append("gnss-odometer: sqrt(2) x GNSS sigma (two fixes) over the distance travelled (Eq. 48-49); "
-                     "odometer noise is along-track (no first-order heading row)")
-        rows = [_row("GNSS position over the distance travelled", "Eq. 48-49", "sigma",
-                     heading=B.eq49_heading_sigma_rad(math.sqrt(2.0) * sp, inp.mean_speed_mps, t)),
-                _row("gyro ARW over the window (end vs mean heading)", "not in paper", "sigma",
-                     heading=inp.gyro_arw_rpss * math.sqrt(t / 3.0))]
-        return rows + _instability_level_rows(inp), notes
+        notes.append("gnss-odometer: lateral-channel covariance analysis with the non-holonomic constraint "
+                     "(budget_motion); odometer noise is along-track (no first-order heading row)")
+        return [_displacement_row(inp, nhc=True)] + _instability_level_rows(inp), notes
     if m == "free-inertial":
         notes.append("free-inertial: true start; rows are the drift over duration_s, not rules of the paper")
         return _free_inertial_rows(inp), notes

@@ -405,14 +405,16 @@ def test_aided_method_rows():
                                           magnetic_disturbance_nt=200.0)))
     # 100/20000 = 5e-3 rad = 0.2864789 deg; 200/20000 -> 0.5729578 deg
     assert abs(mg["Eq. 41"]["heading_deg"] - 0.2864789) < 1e-7 and abs(mg["Eq. 42"]["heading_deg"] - 0.5729578) < 1e-7
+    # Eq. 49 as the paper writes it: sqrt(2)*0.03 / (10 * 200) rad = 2.121320e-5 rad = 1.215427e-3 deg
+    assert abs(math.degrees(B.eq49_heading_sigma_rad(math.sqrt(2) * 0.03, 10.0, 200.0)) - 1.215427e-3) < 1e-9
+    # windows 100 s and 300 - 100 - 25 = 175 s: 4.886466e-5 rad = 2.799738e-3 deg (the two-fix approximation)
+    assert abs(math.degrees(B.gnss_inmotion_heading_sigma_rad(0.03, 10.0, 100.0, 175.0)) - 2.799738e-3) < 1e-8
+    # the scenario budget rows are the lateral-channel covariance (tests/test_budget_motion.py)
     o = contributions(_nav_inputs("gnss-odometer", gnss_horizontal_sigma_m=0.03, odometer_noise_mps=0.05,
                                   mean_speed_mps=10.0, static_time_s=100.0))
-    # Eq. 49: sqrt(2)*0.03 / (10 * 200) rad = 2.121320e-5 rad = 1.215427e-3 deg
-    assert abs(_by_eq(o)["Eq. 48-49"]["heading_deg"] - 1.215427e-3) < 1e-9
     gi = contributions(_nav_inputs("gnss-inmotion", gnss_horizontal_sigma_m=0.03, static_time_s=100.0,
                                    speed_change_mps=10.0, speed_change_time_s=25.0))
-    # windows 100 s and 300 - 100 - 25 = 175 s: 4.886466e-5 rad = 2.799738e-3 deg
-    assert abs(_by_eq(gi)["Eq. 45-46"]["heading_deg"] - 2.799738e-3) < 1e-8
+    assert 0 < _by_eq(o)["Eq. 47-49"]["heading_deg"] < _by_eq(gi)["Eq. 45-46"]["heading_deg"]
     with pytest.raises(ConfigError):
         contributions(_nav_inputs("dual-antenna"))
     with pytest.raises(ConfigError):

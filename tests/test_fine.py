@@ -32,7 +32,12 @@ def raw(name: str) -> dict:
 
 def variant(name: str, **changes) -> dict:
     """A built-in scenario with sections merged (dicts) or replaced (other values)."""
-    d = copy.deepcopy(raw(name))
+    return variant_of(raw(name), **changes)
+
+
+def variant_of(d: dict, **changes) -> dict:
+    """A scenario dict with sections merged (dicts) or replaced (other values)."""
+    d = copy.deepcopy(d)
     for k, v in changes.items():
         if isinstance(v, dict) and isinstance(d.get(k), dict):
             for kk, vv in v.items():
@@ -131,49 +136,110 @@ def test_two_position_removes_the_east_gyro_bias_repeatability():
 # --------------------------------------------------------------------------- the paper's in-motion findings
 
 
+PAPER_RUN = "paper/inmotion-acceleration-run.toml"  # the paper's baseline, GNSS only (no ZUPT)
+
+
+def paper_run(**changes) -> dict:
+    from alignlab.envs.scenario import builtin_dir
+    with open(builtin_dir() / PAPER_RUN, "rb") as f:
+        d = tomllib.load(f)
+    return variant_of(d, **changes)
+
+
+def paper_variant(arw: float = 0.1, vrw: float = 100.0, gnss_m: float = 0.03, **changes) -> dict:
+    return paper_run(imu={"gyro": {"arw_dpsh": arw}, "accel": {"vrw_ugpsqhz": vrw}},
+                     gnss={"horizontal_sigma_m": gnss_m, "vertical_sigma_m": gnss_m}, **changes)
+
+
+def curve(res: dict) -> np.ndarray:
+    return np.array([np.nan if x is None else x for x in res["timeline"]["heading_sigma_deg"]], dtype=float)
+
+
 def test_paper_i_heading_falls_during_acceleration_then_flat():
-    res = run_once(raw("car-gnss-inmotion"))
-    s_static, s_acc, s_acc_end, s_end = sig(res, 100), sig(res, 125), sig(res, 145), sig(res, 180)
+    res = run_once(paper_run())
+    s_static, s_acc, s_acc_end, s_end = sig(res, 100), sig(res, 125), sig(res, 145), sig(res, 200)
     print(f"\n(i) heading sigma: end of static {s_static:.3f}, end of the acceleration {s_acc:.3f}, "
           f"20 s later {s_acc_end:.3f}, end {s_end:.3f} deg")
-    assert s_static > 0.8 * 1.5          # nothing to observe while still (gyro 0.1 deg/sqrt(h))
-    assert s_acc < 0.2 * s_static        # the acceleration makes it observable (Eq. 45-46)
+    assert s_static > 0.9 * 1.5          # nothing to observe while still (1 deg/h gyro biases: no gyrocompass)
+    assert s_acc < 0.15 * s_static       # the acceleration makes it observable (Eq. 45-46)
     assert abs(s_end - s_acc_end) < 0.05 * s_acc_end  # straight line at constant speed: flat
 
 
-def _final_sigma(**changes) -> float:
-    return run_once(variant("car-gnss-inmotion", **changes))["final"]["heading_sigma_deg"]
+def test_filter_matches_the_lateral_channel_covariance():
+    """The 15-state filter's final heading sigma against the 6-state lateral-channel covariance
+    of the budget (estimator/budget_motion.py, itself held to least squares in
+    tests/test_budget_motion.py) on the paper's profiles: white-noise-only IMUs over the gyro
+    noise, the GNSS accuracy and with or without zero-velocity updates; then with the tactical
+    gyro biases, and the speed method (odometer).  Within 5 %."""
+    from alignlab.envs.budget_cli import scenario_budget
+    white = {"bias_repeatability_dph": 0.0, "bias_instability_dph": 0.0}
+    white_a = {"bias_repeatability_mg": 0.0, "bias_instability_mg": 0.0}
+    cases = {}
+    for arw, gnss_m, zupt in ((1.0, 0.03, False), (0.1, 0.03, False), (0.01, 0.03, False),
+                              (0.1, 0.3, False), (0.1, 3.0, False), (0.1, 3.0, True)):
+        d = paper_variant(arw=arw, gnss_m=gnss_m, strategy={"zupt": zupt})
+        d["imu"]["gyro"].update(white)
+        d["imu"]["accel"].update(white_a)
+        cases[f"white ARW {arw} GNSS {gnss_m} m{' ZUPT' if zupt else ''}"] = d
+    cases["tactical biases ARW 0.01"] = paper_variant(arw=0.01)
+    cases["tactical biases ARW 0.1"] = paper_variant(arw=0.1)
+    cases["odometer, car-gnss-odometer"] = raw("car-gnss-odometer")
+    out = {}
+    for label, d in cases.items():
+        sc = validate_scenario(d)
+        s = Run(sc, truth=truth_for(sc)).run()["final"]["heading_sigma_deg"]
+        out[label] = (s, scenario_budget(sc)["total"]["heading_deg"])
+    print("\nfilter / lateral-channel budget heading sigma (deg): "
+          + "; ".join(f"{k}: {a:.4f}/{b:.4f}" for k, (a, b) in out.items()))
+    for a, b in out.values():
+        assert a == pytest.approx(b, rel=0.05)
 
 
 def test_paper_ii_gyro_noise():
-    """Fig. 20: 1 deg/sqrt(h) is clearly worse; below 0.1 the gain saturates.  (With 3 cm GNSS at
-    5 Hz our filter still gains from 0.1 to 0.01 deg/sqrt(h), see the report: the roll drift the gyro
-    noise makes during the acceleration limits it, Eq. 45 with dR g in the lateral error.)"""
-    s = {a: _final_sigma(imu={"gyro": {"arw_dpsh": a}}) for a in (1.0, 0.1, 0.01)}
-    print(f"\n(ii) final heading sigma vs gyro ARW: {s}")
-    assert s[1.0] > 3.0 * s[0.1]
-    assert s[0.1] / s[0.01] < 0.6 * s[1.0] / s[0.1]   # diminishing returns
-    assert s[0.01] < s[0.1]
+    """Fig. 20: 1 deg/sqrt(h) is clearly worse; 0.1 and 0.01 draw nearly the same curve.
+
+    As curves on the figure's scale (from 1.5 deg), 0.1 and 0.01 stay within 0.1 deg of each
+    other at every instant while 1 deg/sqrt(h) is 0.5 deg away.  As final values they are
+    not "the same": 0.108 against 0.044 deg (2.4x), because the roll walk of the gyro noise
+    over the ramp, g ARW sqrt(T), is a lateral acceleration just as a dH is, and the
+    paper's explanation ("the gyro noise is not the main source of error in the position")
+    does not hold at 0.1 deg/sqrt(h) (docs/paper_discrepancies.md); the budget's covariance
+    gives the same ratio (test_filter_matches_the_lateral_channel_covariance).
+    """
+    res = {a: run_once(paper_variant(arw=a)) for a in (1.0, 0.1, 0.01)}
+    c = {a: curve(r) for a, r in res.items()}
+    s = {a: r["final"]["heading_sigma_deg"] for a, r in res.items()}
+    d_low, d_high = np.nanmax(np.abs(c[0.1] - c[0.01])), np.nanmax(np.abs(c[1.0] - c[0.1]))
+    print(f"\n(ii) final heading sigma vs gyro ARW: {s}; largest gap between the curves: "
+          f"0.1 vs 0.01 {d_low:.3f} deg, 1 vs 0.1 {d_high:.3f} deg")
+    assert s[1.0] > 4.0 * s[0.1]
+    assert d_low < 0.1 < 0.4 < d_high
+    assert s[0.01] < s[0.1] < 3.0 * s[0.01]
 
 
 def test_paper_iii_accelerometer_noise():
-    s = {v: _final_sigma(imu={"accel": {"vrw_ugpsqhz": v}}) for v in (100.0, 10.0)}
-    print(f"\n(iii) final heading sigma vs accel VRW: {s}")
+    res = {v: run_once(paper_variant(vrw=v)) for v in (100.0, 10.0)}
+    s = {v: r["final"]["heading_sigma_deg"] for v, r in res.items()}
+    gap = np.nanmax(np.abs(curve(res[100.0]) - curve(res[10.0])))
+    print(f"\n(iii) final heading sigma vs accel VRW: {s}; largest gap between the curves {gap:.4f} deg")
     assert 0.85 < s[10.0] / s[100.0] <= 1.0
+    assert gap < 0.03
 
 
 def test_paper_iv_gnss_accuracy():
+    """Fig. 22: GNSS accuracy changes both the convergence time and the final value strongly."""
     out = {}
     for m in (0.03, 0.3, 3.0):
-        res = run_once(variant("car-gnss-inmotion", gnss={"horizontal_sigma_m": m, "vertical_sigma_m": m}))
+        res = run_once(paper_variant(gnss_m=m))
         tl = res["timeline"]
-        t_half = next(t for t, x in zip(tl["t_s"], tl["heading_sigma_deg"], strict=False) if x is not None and x < 0.3)
-        out[m] = (res["final"]["heading_sigma_deg"], res["final"]["time_to_heading_sigma_1_deg_s"], t_half)
-    print(f"\n(iv) (final heading sigma, time to 1 deg, time to 0.3 deg) vs GNSS sigma: {out}")
+        t_03 = next(t for t, x in zip(tl["t_s"], tl["heading_sigma_deg"], strict=False) if x is not None and x < 0.5)
+        out[m] = (res["final"]["heading_sigma_deg"], res["final"]["time_to_heading_sigma_1_deg_s"] - 100.0,
+                  t_03 - 100.0)
+    print(f"\n(iv) (final heading sigma, time to 1 deg, time to 0.5 deg after the start) vs GNSS sigma: {out}")
     assert out[0.03][0] < out[0.3][0] < out[3.0][0]
-    assert out[3.0][0] > 1.4 * out[0.03][0]
+    assert out[3.0][0] > 2.5 * out[0.03][0]
     assert out[0.03][1] < out[0.3][1] < out[3.0][1]
-    assert out[0.03][2] <= out[0.3][2] < out[3.0][2]
+    assert out[3.0][1] > 3.0 * out[0.03][1] and out[3.0][2] > 3.0 * out[0.03][2]
 
 
 def test_paper_v_speed_change():

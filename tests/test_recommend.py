@@ -55,7 +55,9 @@ def test_mems_rtk_car_may_drive(capsys):
     assert st["gyrocompass"] == st["inertial-frame"] == st["static-fine"] == "impossible"
     gc = next(c for c in d["candidates"] if c["method"] == "gyrocompass")
     assert "exceeds the horizontal Earth rate" in gc["reasons"][0]  # 180 deg/h vs 15.04 cos45 = 10.6 deg/h
-    assert code == 0 and d["verify"]["confirmed"] and d["verify"]["alternative"] == "magnetometer"
+    # the first candidate predicted >= 2x worse: the acceleration method (it stops improving on the
+    # straight line, Eq. 45-46, while the speed method goes on, Eq. 49)
+    assert code == 0 and d["verify"]["confirmed"] and d["verify"]["alternative"] == "gnss-inmotion"
 
 
 def _quadrotor_args() -> list[str]:
