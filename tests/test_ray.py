@@ -55,3 +55,19 @@ def test_ray_suite_backend(ray_local, write_scenario, capsys):
     d = {c["scenario"]: c for c in json.loads(capsys.readouterr().out)["cases"]}
     assert d["ray-a"]["status"] == "pass" and d["ray-b"]["status"] == "fail"
     assert ray_local.is_initialized()  # the caller's session is left running
+
+
+def test_ray_search_backend_matches_local_processes(ray_local):
+    """``alignlab search --backend ray``: the candidates run on the Ray instance and give the same
+    plans and scores as local worker processes with the same batch size (``--jobs 2``)."""
+    pytest.importorskip("optuna", reason="alignlab search needs optuna (the search extra)")
+    from pathlib import Path
+
+    from alignlab.envs.search import search
+
+    mems = Path(__file__).resolve().parents[1] / "examples" / "search-mems-gnss.toml"
+    local = search(mems, budget_s=20.0, trials=2, seed=0, jobs=2)
+    on_ray = search(mems, budget_s=20.0, trials=2, seed=0, jobs=2, backend="ray")
+    assert on_ray["best"] == local["best"]
+    assert on_ray["baselines"] == local["baselines"]
+    assert ray_local.is_initialized()
