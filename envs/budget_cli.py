@@ -158,7 +158,7 @@ def _site_separation_m(kind: str, a: str, b: str) -> float | None:
 
 
 def _magnetometer_inputs(sc, cfg) -> tuple[float, float, float]:
-    """(bias magnitude, disturbance magnitude, horizontal field) in nT for the budget."""
+    """(bias magnitude, disturbance magnitude, horizontal field) in nT for the budget, and the MagneticModel."""
     from alignlab.models.sensors.magnetometer import magnetic_model
 
     mm = magnetic_model(sc.lat_rad, sc.lon_rad, float(sc.site.height_m), float(sc.site.decimal_year))
@@ -168,7 +168,7 @@ def _magnetometer_inputs(sc, cfg) -> tuple[float, float, float]:
         d2 = float(np.sum(np.square(np.asarray(a.position_m, float))))
         f = np.asarray(a.field_nt, float)[:2] * math.exp(-d2 / (2.0 * a.extent_m**2))
         dist += float(np.sum(f * f))
-    return cfg.declared_error_sigma_nt(), math.sqrt(dist), mm.horizontal_nt
+    return cfg.declared_error_sigma_nt(), math.sqrt(dist), mm.horizontal_nt, mm
 
 
 def budget_inputs(sc, method: str | None = None, duration_s: float | None = None, manoeuvres=None):
@@ -203,6 +203,9 @@ def budget_inputs(sc, method: str | None = None, duration_s: float | None = None
     kw.update(speed_profile=ms.speed_profile,
               initial_heading_sigma_rad=math.radians(st.initial_heading_sigma_deg or 2.0),
               zupt_sigma_mps=st.zupt_sigma_mps if st.zupt else None, zupt_rate_hz=1.0 / st.static_window_s,
+              # zero-rate updates come with the ZUPTs; a filter started from the GNSS track takes the
+              # still period's vertical rate as a prior (fine.py)
+              still_vertical_rate=bool(st.zupt or st.initial_heading_deg is None),
               nhc_sigma_mps=st.nhc_sigma_mps)
     if "gnss" in aid:
         gn = aid["gnss"]
@@ -218,8 +221,11 @@ def budget_inputs(sc, method: str | None = None, duration_s: float | None = None
         kw["odometer_noise_mps"] = float(aid["odometer"].noise_mps)
         kw["nhc_rate_hz"] = float(aid["odometer"].rate_hz)
     if "magnetometer" in aid:
-        kw["magnetometer_bias_nt"], kw["magnetic_disturbance_nt"], kw["horizontal_field_nt"] = \
+        kw["magnetometer_bias_nt"], kw["magnetic_disturbance_nt"], kw["horizontal_field_nt"], mm = \
             _magnetometer_inputs(sc, aid["magnetometer"])
+        kw.update(inclination_rad=mm.inclination_rad, declination_sigma_rad=mm.declination_sigma_rad,
+                  declination_error_rad=math.radians(aid["magnetometer"].model_declination_error_deg)
+                  if st.declination_correction else -mm.declination_rad)
     return BudgetInputs(**kw), ms
 
 

@@ -19,7 +19,8 @@ with ``dP``, ``dV`` the lateral position and velocity errors, ``w_a`` the accele
 white noise (VRW), ``w_g`` the gyro white noise (ARW) and ``b_U``, ``b_F`` constant gyro
 biases drawn at turn-on (repeatability; zero-variance states when not given).  A constant lateral
 accelerometer bias is indistinguishable from ``g dR`` and is folded into the roll
-state.  Measurements: GNSS position (``dP``) and optionally velocity (``dV``), zero velocity while still (``dV``), and
+state.  Measurements: GNSS position (``dP``) and optionally velocity (``dV``), zero velocity and
+the vertical gyro bias (the heading-free part of a zero-rate update) while still, and
 for the speed method (Eq. 47-49) the zero lateral body velocity of a wheeled vehicle
 with an odometer, ``dV - V dH`` (the heading error rotates the INS velocity ``V`` into
 the body's lateral axis; after a pure acceleration ``dV = V dH`` and the body sees
@@ -96,6 +97,7 @@ def lateral_channel_heading_sigma(
     nhc_sigma_mps: float | None = None,
     gnss_velocity_sigma_mps: float | None = None,
     gyro_bias_sigma_rps: float = 0.0,
+    zaru_sigma_rps: float | None = None,
 ) -> LateralChannelResult:
     """Heading one-sigma of a straight-line run aided by GNSS position (Eq. 45-49).
 
@@ -115,6 +117,8 @@ def lateral_channel_heading_sigma(
         (wheeled vehicle with an odometer, Eq. 47-49); None: not used
     gnss_velocity_sigma_mps : white GNSS velocity one-sigma (m/s) at each fix; None: position only
     gyro_bias_sigma_rps : turn-on gyro bias one-sigma per axis (rad/s), a random constant
+    zaru_sigma_rps : zero-rate one-sigma on the vertical gyro bias while still (rad/s) at each fix
+        (the heading-free part of a zero-rate update: the vertical Earth rate is known); None: off
 
     Returns
     -------
@@ -155,6 +159,8 @@ def lateral_channel_heading_sigma(
         still = u_end[i] < 1e-6 and u_start[i] < 1e-6
         if still and zupt_sigma_mps is not None:
             meas.append((h_v, zupt_sigma_mps**2))
+        if still and zaru_sigma_rps is not None:
+            meas.append((np.eye(_N)[4], zaru_sigma_rps**2))
         if not still and nhc_sigma_mps is not None:
             meas.append((h_v - u_end[i] * np.eye(_N)[2], nhc_sigma_mps**2))
         for h, r in meas:  # scalar Joseph-free update (P stays symmetric by construction below)

@@ -144,7 +144,15 @@ class BudgetInputs:
     nhc_sigma_mps: float | None = None
     nhc_rate_hz: float = 10.0
     zupt_rate_hz: float = 2.0
+    #: the strategy uses the still period's vertical gyro rate (zero-rate updates, or the prior of a
+    #: filter started from the GNSS track); None: the default, on
+    still_vertical_rate: bool = True
     gnss_velocity_sigma_mps: float | None = None
+    #: magnetometer extensions: inclination (rad, down positive; None: no tilt row), the
+    #: scenario's declination error of the INS's model (rad, east positive), the WMM sigma (rad)
+    inclination_rad: float | None = None
+    declination_error_rad: float = 0.0
+    declination_sigma_rad: float | None = None
 
 
 def _displacement_row(inp: BudgetInputs, nhc: bool) -> dict:
@@ -170,12 +178,17 @@ def _displacement_row(inp: BudgetInputs, nhc: bool) -> dict:
     zupt_sigma = None
     if inp.zupt_sigma_mps is not None:
         zupt_sigma = inp.zupt_sigma_mps * math.sqrt(inp.gnss_rate_hz / inp.zupt_rate_hz)
+    # a zero-rate update per window doubles the window's variance (fine.py); the track start's prior does not
+    zaru = None
+    if inp.still_vertical_rate:
+        zaru = inp.gyro_arw_rpss * math.sqrt((2.0 if zupt_sigma is not None else 1.0) * inp.gnss_rate_hz)
     lat = B.eq3_tilt_error_from_accel_bias_rad(inp.accel_bias_repeatability_mps2, inp.lat_rad, inp.h_m)
     res = lateral_channel_heading_sigma(
         t_k, u_k, gnss_sigma_m=sp, gnss_rate_hz=inp.gnss_rate_hz, gyro_arw_rpss=inp.gyro_arw_rpss,
         accel_vrw_mpsps=inp.accel_vrw_mpsps, initial_heading_sigma_rad=inp.initial_heading_sigma_rad,
         initial_roll_sigma_rad=max(float(lat), 1e-4), zupt_sigma_mps=zupt_sigma, nhc_sigma_mps=nhc_sigma,
-        gnss_velocity_sigma_mps=inp.gnss_velocity_sigma_mps, gyro_bias_sigma_rps=inp.gyro_bias_repeatability_rps)
+        gnss_velocity_sigma_mps=inp.gnss_velocity_sigma_mps, gyro_bias_sigma_rps=inp.gyro_bias_repeatability_rps,
+        zaru_sigma_rps=zaru)
     src = "lateral channel: GNSS, VRW, roll from ARW" + (", odometer NHC" if nhc else "")
     return _row(src, "Eq. 47-49" if nhc else "Eq. 45-46", "sigma", heading=res.final_rad)
 
@@ -342,8 +355,21 @@ def _rows(inp: BudgetInputs) -> tuple[list[dict], list[str]]:
                      heading=abs(B.eq41_heading_error_from_magnetometer_bias_rad(b, bh))),
                 _row("magnetic disturbances", "Eq. 42", "magnitude",
                      heading=abs(B.eq42_heading_error_from_magnetic_disturbance_rad(d, bh)))]
-        notes.append("magnetometer: declination model error and tilt coupling are not included")
-        return rows + _level_rows(inp), notes
+        level = _level_rows(inp)
+        if inp.inclination_rad is not None:
+            # levelling error about the horizontal field: the vertical field leaks into the
+            # horizontal plane, dH = tan(I) d_tilt (not a formula of the paper)
+            tilt = _total(level, "roll_deg") or 0.0
+            rows.append(_row("tilt error through the inclination, tan(I) x tilt", "not in paper", "sigma",
+                             heading=abs(math.tan(inp.inclination_rad)) * math.radians(tilt)))
+        if inp.declination_error_rad:
+            rows.append(_row("declination of the INS's model vs the field", "not in paper", "fixed",
+                             heading=-inp.declination_error_rad))
+        if inp.declination_sigma_rad is not None:
+            notes.append(f"magnetometer: the WMM declination uncertainty here, "
+                         f"{math.degrees(inp.declination_sigma_rad):.2f} deg (1 sigma), applies to a real field; "
+                         "the simulated field is the model unless magnetometer.model_declination_error_deg is set")
+        return rows + level, notes
     if m == "dual-antenna":
         base = _need(inp, "dual_antenna_baseline_m", "dual_antenna.baseline_m")
         rel = _need(inp, "dual_antenna_relative_sigma_m", "dual_antenna.relative_sigma_m")

@@ -300,6 +300,10 @@ class _FineStrategy(Strategy):
         self._start_t = _NAN
         self._last_gnss = None
         self._last_da_t = -math.inf
+        # mean gyro rate over the still stretch before the first motion (for a filter that starts moving)
+        self._still_w = np.zeros(3)
+        self._still_var = np.zeros(3)
+        self._still_n = 0
 
     # ------------------------------------------------------------------ levelling
     def _level(self) -> tuple[float, float, float]:
@@ -317,6 +321,10 @@ class _FineStrategy(Strategy):
         moved = False
         for w in windows:
             moving = not w.static or _aids_say_moving(w, aids)
+            if w.static and not moving and not self._moved and not moved:
+                self._still_w += w.omega_b
+                self._still_var += w.omega_var
+                self._still_n += 1
             if w.static and not _aids_say_accelerating(w, aids):
                 if self._lev_last_f is False:  # a new stretch after an acceleration
                     self._lev_f[:] = 0.0
@@ -503,8 +511,30 @@ class _FineStrategy(Strategy):
         Pe = np.diag([s_tilt**2, s_tilt**2, s_heading**2])
         a = layout["att"]
         self.filter.P[a, a] = M @ Pe @ M.T
+        if self._heading_source == "track":
+            self._still_vertical_rate()
         self._start_t = t0
         self._phaseB = None
+
+    def _still_vertical_rate(self) -> None:
+        """A filter started once moving (heading from the GNSS track) has missed the zero-rate
+        updates of the still period.  Their heading-free part is used here: the mean gyro rate
+        along the levelled vertical is the vertical gyro bias plus the Earth rate's vertical
+        component ``Omega sin L``, whatever the heading (the tilt terms are ``Omega cos L`` times
+        the tilt error, 1e-3 of it).  One scalar update on the gyro bias states; without it
+        a MEMS vertical gyro bias turns the heading freely from the start of the motion."""
+        n = self._still_n
+        lev = self._phaseB_level
+        if n < 2 or lev is None or not math.isfinite(lev[0]):
+            return
+        f, L = self.filter, self.filter.layout
+        u_b = euler_to_dcm(lev[0], lev[1], 0.0)[2]  # the Up axis in body axes while still
+        w = self._still_w / n
+        var = float(u_b**2 @ (self._still_var / n)) / n
+        z = float(u_b @ ((w - f.bg) / (1.0 + f.sg))) - OMEGA_IE * math.sin(self.ctx.lat_rad)
+        H = np.zeros((1, f.n))
+        H[0, L["bg"]] = -u_b
+        f.update_stack([("still-vertical-rate", np.array([z]), H, np.array([[var]]))])
 
     def _lev_t_end(self) -> float:
         return self._t_block_end

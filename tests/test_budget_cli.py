@@ -119,3 +119,46 @@ def test_budget_cli_bad_input(write_scenario, capsys):
     p = write_scenario(scenario_dict(strategy={"method": "dual-antenna"}))
     assert main(["budget", str(p)]) == 2
     assert "dual_antenna" in capsys.readouterr().err
+
+
+def test_speed_profile_of_the_motion_summary_hand():
+    # hold 5 s, 0 -> 2 m/s in 4 s, cruise 11 s, then the summary's stop at the end of the plan
+    ms = motion_summary(parse_manoeuvres([{"hold_s": 5}, {"accelerate": {"to_speed_mps": 2.0, "over_s": 4.0}},
+                                          {"cruise_s": 11}]), 20.0)
+    assert ms.speed_profile[:4] == ((0.0, 0.0), (5.0, 0.0), (9.0, 2.0), (20.0, 2.0))
+
+
+def test_magnetometer_tilt_and_declination_rows(tmp_path):
+    """Two rows the paper does not give: the levelling error about the horizontal field turns the
+    field's vertical part into the horizontal plane, dH = tan(I) d_tilt; a declination error e of
+    the INS's model (the true field turned clockwise by e) gives dH = -e.  The sign is checked
+    against the real sensor and strategy."""
+    import tomllib
+    from pathlib import Path
+
+    from alignlab.envs.runner import Run
+    from alignlab.envs.scenario import validate_scenario
+    from alignlab.models.sensors.magnetometer import magnetic_model
+
+    path = Path(__file__).parent / "data" / "recommend" / "mems-quadrotor.toml"
+    with open(path, "rb") as f:
+        d = tomllib.load(f)
+    d["strategy"] = {"method": "magnetometer"}
+    sc = validate_scenario(d)
+    b = scenario_budget(sc)
+    rows = {r["source"]: r for r in b["contributions"]}
+    tilt = rows["tilt error through the inclination, tan(I) x tilt"]["heading_deg"]
+    mm = magnetic_model(sc.lat_rad, sc.lon_rad, float(sc.site.height_m), float(sc.site.decimal_year))
+    level = math.sqrt(sum(r["roll_deg"] ** 2 for r in b["contributions"]
+                          if r["roll_deg"] is not None and r["kind"] != "fixed"))
+    assert tilt == pytest.approx(math.tan(mm.inclination_rad) * level, rel=1e-9)
+    assert 1.5 < math.tan(mm.inclination_rad) < 2.5  # about 62 deg of inclination at 45 N, 4.5 W
+    err = {}
+    for e in (0.0, 2.0):
+        d2 = {**d, "magnetometer": {**d["magnetometer"], "model_declination_error_deg": e}}
+        sc2 = validate_scenario(d2)
+        err[e] = Run(sc2).run()["final"]["heading_error_deg"]
+        if e:
+            rows2 = {r["source"]: r for r in scenario_budget(sc2)["contributions"]}
+            assert rows2["declination of the INS's model vs the field"]["heading_deg"] == pytest.approx(-2.0)
+    assert err[2.0] - err[0.0] == pytest.approx(-2.0, abs=0.1)

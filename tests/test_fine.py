@@ -195,6 +195,29 @@ def test_filter_matches_the_lateral_channel_covariance():
         assert a == pytest.approx(b, rel=0.05)
 
 
+def test_track_start_keeps_the_still_periods_vertical_gyro_rate():
+    """A MEMS car (industrial IMU, 0.05 deg/s turn-on gyro bias) with RTK GNSS and no initial
+    heading: the filter starts from the GNSS track once moving, and takes the still period's
+    mean vertical rate (bias + Omega sin L, heading-free) as a prior on the vertical gyro bias.
+    Without it the heading walks at the bias, 180 deg/h, and the 25 s ramp cannot hold it (the
+    filter reached 2.1 deg); with it the heading ends near the budget's lateral channel."""
+    from pathlib import Path
+
+    from alignlab.envs.budget_cli import scenario_budget
+    path = Path(__file__).parent / "data" / "recommend" / "mems-rtk-car.toml"
+    with open(path, "rb") as f:
+        d = tomllib.load(f)
+    sc = validate_scenario(d)
+    res = Run(sc, truth=truth_for(sc)).run()
+    fin = res["final"]
+    pred = scenario_budget(sc)["total"]["heading_deg"]
+    print(f"\nMEMS car, track start: heading error {fin['heading_error_deg']:.4f} deg, sigma "
+          f"{fin['heading_sigma_deg']:.4f} deg, budget {pred:.4f} deg")
+    assert fin["heading_sigma_deg"] < 0.2
+    assert abs(fin["heading_error_deg"]) < 3.0 * fin["heading_sigma_deg"]
+    assert 0.5 * pred < fin["heading_sigma_deg"] < 2.0 * pred
+
+
 def test_paper_ii_gyro_noise():
     """Fig. 20: 1 deg/sqrt(h) is clearly worse; 0.1 and 0.01 draw nearly the same curve.
 
