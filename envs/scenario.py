@@ -177,6 +177,8 @@ class StrategyConfig(_Strict):
     nhc_vertical_sigma_mps: float | None = Field(None, gt=0.0)
     zupt_sigma_mps: float = Field(0.01, gt=0.0)
     use_gnss_velocity: bool = True
+    #: carry the GNSS position error's declared Gauss-Markov part as filter states (gp)
+    estimate_gnss_error: bool = True
     level_s: float = Field(5.0, gt=0.0)
 
 

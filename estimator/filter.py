@@ -109,7 +109,7 @@ def _exp_so3(r) -> NDArray:
 
 
 _BASE = (("pos", 3), ("vel", 3), ("att", 3), ("bg", 3), ("ba", 3))
-_OPTIONAL = (("sg", 3), ("sa", 3), ("ko", 1), ("mnt", 1), ("la", 3), ("mb", 1))
+_OPTIONAL = (("sg", 3), ("sa", 3), ("ko", 1), ("mnt", 1), ("la", 3), ("mb", 1), ("gp", 3))
 
 
 class StateLayout:
@@ -117,7 +117,8 @@ class StateLayout:
 
     Parameters
     ----------
-    optional : names of the optional blocks to include (``sg``, ``sa``, ``ko``, ``mnt``, ``la``, ``mb``)
+    optional : names of the optional blocks to include (``sg``, ``sa``, ``ko``, ``mnt``, ``la``, ``mb``,
+        ``gp``: the GNSS position error's Gauss-Markov part, NWU, m)
     """
 
     def __init__(self, optional: tuple[str, ...] | set[str] = ()):
@@ -374,11 +375,13 @@ class InsFilter:
     covariance_rate_hz : rate of the covariance propagation (Hz)
     gate_probability : chi-square gate probability (a measurement whose NIS exceeds the quantile is refused)
     lever_arm_b : (3,) m -- nominal GNSS antenna lever arm (the ``la`` state corrects it)
+    gnss_error_tau_s : correlation time (s) of the ``gp`` states (first order Gauss-Markov,
+        ``d(e)/dt = -e / tau + w``, ``Qc = 2 sigma^2 / tau`` with sigma the ``gp`` entry of ``sigma0``)
     """
 
     def __init__(self, nav0: NavState, sigma0: dict, noise: ProcessNoise, layout: StateLayout,
                  imu_rate_hz: float, covariance_rate_hz: float = 10.0, gate_probability: float = 0.9999,
-                 lever_arm_b: NDArray | None = None):
+                 lever_arm_b: NDArray | None = None, gnss_error_tau_s: float | None = None):
         self.layout = L = layout
         self.n = L.n
         self.noise = noise
@@ -393,6 +396,12 @@ class InsFilter:
         self.mnt = 0.0
         self.mb = 0.0
         self.lever_arm_b = np.zeros(3) if lever_arm_b is None else np.asarray(lever_arm_b, float).copy()
+        #: estimated GNSS position error (NWU, m), its time; decays as the Gauss-Markov model says
+        self.gnss_error = np.zeros(3)
+        self._gnss_error_t = self.t_s
+        self._gp_tau = float(gnss_error_tau_s) if gnss_error_tau_s else math.inf
+        if "gp" in L and not math.isfinite(self._gp_tau):
+            raise ValueError("the gp states need gnss_error_tau_s > 0")
         d = np.zeros(self.n)
         for name, s in sigma0.items():
             if name in L:
@@ -414,6 +423,8 @@ class InsFilter:
         Qc[L["vel"]] = noise.accel_vrw_mpsps**2
         Qc[L["bg"]] = noise.gyro_bias_rw**2
         Qc[L["ba"]] = noise.accel_bias_rw**2
+        if "gp" in L:
+            Qc[L["gp"]] = 2.0 * d[L["gp"]] / self._gp_tau
         self._Qc = np.diag(Qc)
         self._Qc_diag = Qc
         self._F = np.zeros((self.n, self.n))
@@ -485,6 +496,9 @@ class InsFilter:
         if T > 0:
             _fill_F(self._F, lat, h, v[0], v[1], v[2], np.ascontiguousarray(C), acc.C_dv / T, acc.C_dth / T,
                     self._i_sg, self._i_sa)
+            if "gp" in self.layout:
+                g = self.layout["gp"]
+                self._F[g, g] = -np.eye(3) / self._gp_tau
             self.P = np.ascontiguousarray(self.P)
             _cov_step(self.P, self._F, self._Qc_diag, T)
             self.omega_ib_b = acc.dth_b / T
@@ -596,6 +610,8 @@ class InsFilter:
             self.lever_arm_b -= dx[L["la"]]
         if "mb" in L:
             self.mb -= float(dx[L["mb"]][0])
+        if "gp" in L:
+            self.gnss_error -= dx[L["gp"]]
 
     def _H(self, m: int) -> NDArray:
         return np.zeros((m, self.n))
@@ -610,8 +626,12 @@ class InsFilter:
         return self.omega_ib_b - self.sd._C.T @ w_in  # noqa: SLF001
 
     def gnss_position(self, t_s: float, lat: float, lon: float, h: float, sigma_h: float, sigma_v: float,
-                      lever_arm_b: NDArray | None = None, build: bool = False):
-        """GNSS antenna position fix (rad, rad, m), one-sigma per axis (m); ``build``: return the item."""
+                      lever_arm_b: NDArray | None = None, build: bool = False, white_fraction: float = 1.0):
+        """GNSS antenna position fix (rad, rad, m), one-sigma per axis (m); ``build``: return the item.
+
+        With the ``gp`` states the predicted fix includes the estimated Gauss-Markov error and
+        only ``white_fraction`` of the variance is white measurement noise.
+        """
         L = self.layout
         s = self.sd._state  # noqa: SLF001
         C = self.sd._C  # noqa: SLF001
@@ -623,10 +643,15 @@ class InsFilter:
         z = d + Cl + s[4:7] * dt
         H = self._H(3)
         H[:, L["pos"]] = np.eye(3)
+        if "gp" in L:
+            self.gnss_error *= math.exp(-(t_s - self._gnss_error_t) / self._gp_tau)
+            self._gnss_error_t = t_s
+            z = z + self.gnss_error
+            H[:, L["gp"]] = np.eye(3)
         H[:, L["att"]] = skew(Cl)
         if "la" in L:
             H[:, L["la"]] = C
-        R = np.diag([max(sigma_h, 1e-4) ** 2] * 2 + [max(sigma_v, 1e-4) ** 2])
+        R = np.diag([max(sigma_h, 1e-4) ** 2] * 2 + [max(sigma_v, 1e-4) ** 2]) * (max(white_fraction, 0.01) if "gp" in L else 1.0)
         item = ("gnss-position", z, H, R)
         return item if build else self.update(*item)
 

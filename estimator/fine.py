@@ -493,6 +493,9 @@ class _FineStrategy(Strategy):
             opt.add("la")
         if "magnetometer" in self.aids_used and "magnetometer" in ctx.sensors:
             opt.add("mb")
+        gp_tau, gp_sigma = self._gnss_error_model()
+        if gp_tau is not None:
+            opt.add("gp")
         layout = StateLayout(tuple(opt))
         tau = float(_opt(ctx, "bias_corr_time_s", getattr(e, "bias_corr_time_s", None) or DEFAULT_BIAS_CORR_TIME_S))
         sig0 = {
@@ -502,10 +505,12 @@ class _FineStrategy(Strategy):
             "sa": float(_opt(ctx, "accel_scale_factor_ppm", 100.0)) * 1e-6,
             "ko": self._odometer_sf_sigma(aids), "mnt": self._mounting_sigma(aids),
             "la": float(_opt(ctx, "lever_arm_sigma_m", 0.05)), "mb": self._mag_bias_sigma(aids),
+            "gp": gp_sigma,
         }
         self.filter = InsFilter(nav, sig0, ProcessNoise.from_imu_errors(e, tau), layout, ctx.imu_rate_hz,
                                 float(_opt(ctx, "covariance_rate_hz", 10.0)),
-                                float(_opt(ctx, "gate_probability", 0.9999)), lever_arm_b=lever)
+                                float(_opt(ctx, "gate_probability", 0.9999)), lever_arm_b=lever,
+                                gnss_error_tau_s=gp_tau)
         # psi is in [n]: the heading sigma sits on Up only for a level body; exact for the start attitude:
         M = attitude_error_jacobian(C_nb)
         Pe = np.diag([s_tilt**2, s_tilt**2, s_heading**2])
@@ -535,6 +540,20 @@ class _FineStrategy(Strategy):
         H = np.zeros((1, f.n))
         H[0, L["bg"]] = -u_b
         f.update_stack([("still-vertical-rate", np.array([z]), H, np.array([[var]]))])
+
+    def _gnss_error_model(self) -> tuple[float | None, NDArray | None]:
+        """(correlation time, per-axis sigma) of the GNSS position error's Gauss-Markov part as the
+        receiver declares it, when the filter should carry it as states (``gp``); else (None, None).
+        A filter that took a 200 s correlated error for white noise would average it as if it
+        were independent fix to fix and be over-confident."""
+        g = self._last_gnss
+        if g is None or "gnss" not in self.aids_used or not bool(_opt(self.ctx, "estimate_gnss_error", True)):
+            return None, None
+        tau, f = float(getattr(g, "correlation_time_s", 0.0)), float(getattr(g, "correlated_fraction", 0.0))
+        if tau <= 0 or f <= 0:
+            return None, None
+        sig = np.array([g.horizontal_sigma_m, g.horizontal_sigma_m, g.vertical_sigma_m]) * math.sqrt(f)
+        return tau, sig
 
     def _lev_t_end(self) -> float:
         return self._t_block_end
@@ -597,7 +616,8 @@ class _FineStrategy(Strategy):
     def _apply_gnss(self, te, g, i, use_vel) -> None:
         f = self.filter
         items = [f.gnss_position(te, float(g.lat_rad[i]), float(g.lon_rad[i]), float(g.h_m[i]),
-                                 g.horizontal_sigma_m, g.vertical_sigma_m, g.lever_arm_b, build=True)]
+                                 g.horizontal_sigma_m, g.vertical_sigma_m, g.lever_arm_b, build=True,
+                                 white_fraction=1.0 - float(getattr(g, "correlated_fraction", 0.0)))]
         if use_vel:
             items.append(f.gnss_velocity(te, g.v_n[i], g.velocity_sigma_mps, g.lever_arm_b, build=True))
         f.update_stack(items)

@@ -218,6 +218,30 @@ def test_track_start_keeps_the_still_periods_vertical_gyro_rate():
     assert 0.5 * pred < fin["heading_sigma_deg"] < 2.0 * pred
 
 
+def test_correlated_gnss_error_states_keep_the_sigmas_honest():
+    """SPS GNSS (1.5 m, 90 % of the variance Gauss-Markov over 200 s) on the in-motion car: the
+    filter carries the correlated part as states (gp) and stays honest over 40 runs; taking it for
+    white noise (estimate_gnss_error = false) averages it as if independent fix to fix and is
+    over-confident (the check that this test can fail)."""
+    out = {}
+    for est, n in ((True, 40), (False, 16)):
+        d = variant("car-gnss-inmotion", gnss={"preset": "sps", "rate_hz": 5.0}, strategy={"estimate_gnss_error": est})
+        for k in ("horizontal_sigma_m", "vertical_sigma_m", "velocity_sigma_mps", "correlation_time_s",
+                  "correlated_fraction"):
+            d["gnss"].pop(k, None)
+        d["gnss"]["preset"] = "sps"
+        out[est] = monte_carlo(d, n)
+    h, r, p = (out[True][f"{a}_normalized_rms"] for a in ("heading", "roll", "pitch"))
+    hw, pw = out[False]["heading_normalized_rms"], out[False]["pitch_normalized_rms"]
+    print(f"\nSPS GNSS, Gauss-Markov states: normalised RMS heading {h:.2f} roll {r:.2f} pitch {p:.2f}, "
+          f"|dH| < 3 sigma {out[True]['heading_within_3sigma_fraction']:.0%}; taken as white: heading {hw:.2f} "
+          f"pitch {pw:.2f}")
+    for v in (h, r, p):
+        assert 0.7 <= v <= 1.5
+    assert out[True]["heading_within_3sigma_fraction"] >= 0.9
+    assert max(hw, pw) > 1.6
+
+
 def test_paper_ii_gyro_noise():
     """Fig. 20: 1 deg/sqrt(h) is clearly worse; 0.1 and 0.01 draw nearly the same curve.
 

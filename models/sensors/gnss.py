@@ -154,6 +154,9 @@ class GnssBlock:
     horizontal_sigma_m, vertical_sigma_m, velocity_sigma_mps : float -- the
         receiver's reported one-sigma per axis (the configured values)
     lever_arm_b : (3,) m -- antenna lever arm in the IMU body frame (FLU)
+    correlation_time_s, correlated_fraction : float -- the receiver's declared error model: that
+        fraction of the position variance is first-order Gauss-Markov with that correlation
+        time (0, 0: white), so that an INS filter can carry it as states
     """
 
     t_s: NDArray
@@ -168,6 +171,8 @@ class GnssBlock:
     vertical_sigma_m: float
     velocity_sigma_mps: float
     lever_arm_b: NDArray
+    correlation_time_s: float = 0.0
+    correlated_fraction: float = 0.0
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -236,6 +241,8 @@ class GnssReceiver:
             cfg.vertical_sigma_m,
             cfg.velocity_sigma_mps,
             self.site.lever_arm_b.copy(),
+            float(cfg.correlation_time_s),
+            float(cfg.correlated_fraction) if cfg.correlation_time_s > 0 else 0.0,
         )
 
     def summary(self) -> dict:
