@@ -451,17 +451,19 @@ class InsFilter:
         m = len(t_s)
         if m == 0:
             return
-        t = np.asarray(t_s, float)
-        dt = np.empty(m)
-        dt[0] = t[0] - self.t_s
-        dt[1:] = t[1:] - t[:-1]
+        t = np.ascontiguousarray(t_s, dtype=float)
+        dt = np.diff(t, prepend=self.t_s)
+        if not (dt > 0.0).all():
+            raise ValueError(f"increment times must increase from the filter time {self.t_s} s")
         a = np.asarray(dtheta_b, float) - dt[:, None] * self.bg
         u = np.asarray(dv_b, float) - dt[:, None] * self.ba
         if "sg" in self.layout:
             a = a / (1.0 + self.sg)
         if "sa" in self.layout:
             u = u / (1.0 + self.sa)
-        traj = self.sd.process(t, a, u)
+        if a.shape != (m, 3) or u.shape != (m, 3):
+            raise ValueError(f"increments must have shapes ({m}, 3); got {a.shape}, {u.shape}")
+        traj = self.sd.process_checked(t, a, u)
         C = traj.C_nb
         first = self._n_cov - self._n_acc
         cuts = list(range(first, m, self._n_cov))

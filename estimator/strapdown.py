@@ -141,12 +141,17 @@ class Strapdown:
         NavTrajectory at each ``t_s[k]``.
         """
         t, a, u = as_increments(t_s, dtheta_b, dv_b)
+        if t.shape[0] and (t[0] <= self._state[0] or np.any(np.diff(t) <= 0.0)):
+            raise ValueError(f"increment times must increase from the state time {self._state[0]} s")
+        return self.process_checked(t, a, u)
+
+    def process_checked(self, t: NDArray, a: NDArray, u: NDArray) -> NavTrajectory:
+        """:meth:`process` for a caller that has already made the increments contiguous float64
+        of shapes (m,), (m, 3), (m, 3) with times increasing from the state time (the filter)."""
         m = t.shape[0]
         lat, lon, h = np.empty(m), np.empty(m), np.empty(m)
         v = np.empty((m, 3))
         C = np.empty((m, 3, 3))
-        if m and (t[0] <= self._state[0] or np.any(np.diff(t) <= 0.0)):
-            raise ValueError(f"increment times must increase from the state time {self._state[0]} s")
         if m:
             strapdown_kernel(t, a, u, self._state, self._prev, self._C, self._flags, lat, lon, h, v, C)
         return NavTrajectory(t, lat, lon, h, v, C)
