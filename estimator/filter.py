@@ -65,7 +65,7 @@ a rejected measurement is not applied and is recorded (:attr:`InsFilter.rejectio
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
@@ -77,7 +77,7 @@ from scipy.stats import chi2
 from alignlab.models.earth import OMEGA_IE
 from alignlab.models.rotations import dcm_to_euler
 
-from ._kernels import normal_gravity_s, radii_s
+from ._kernels import normal_gravity_s, radii_s, strapdown_kernel
 from .strapdown import NavState, Strapdown
 
 #: sigma of the simulator's Gauss-Markov in-run bias per unit of datasheet bias instability
@@ -282,19 +282,6 @@ def _fill_F(F, lat, h, vN, vW, vU, C, Cdf, Cdw, i_sg, i_sa):  # pragma: no cover
 
 
 @njit(cache=True)
-def _interval_sums(C, a, u, bounds, CU, CA, US, AS):  # pragma: no cover - numba
-    """Per interval ``[bounds[j], bounds[j+1])``: sum C diag(u), sum C diag(a), sum u, sum a."""
-    for j in range(bounds.shape[0] - 1):
-        for k in range(bounds[j], bounds[j + 1]):
-            for c in range(3):
-                US[j, c] += u[k, c]
-                AS[j, c] += a[k, c]
-                for r in range(3):
-                    CU[j, r, c] += C[k, r, c] * u[k, c]
-                    CA[j, r, c] += C[k, r, c] * a[k, c]
-
-
-@njit(cache=True)
 def _nis(S, z):  # pragma: no cover - numba
     """Normalised innovation squared ``z^T S^-1 z``."""
     return z @ np.linalg.solve(S, z)
@@ -344,22 +331,73 @@ def euler_covariance(C_nb: NDArray, P_att: NDArray) -> NDArray:
 # --------------------------------------------------------------------------- the filter
 
 
-@dataclass
-class _Interval:
-    """Sums over the current covariance interval."""
+# the sums over the current covariance interval, one array: T, sum C diag(dv) (9), sum C diag(dtheta) (9),
+# sum dv_b (3), sum dtheta_b (3)
+_ACC_T, _ACC_CDV, _ACC_CDTH, _ACC_DV, _ACC_DTH = 0, 1, 10, 19, 22
 
-    T: float = 0.0
-    C_dv: NDArray = field(default_factory=lambda: np.zeros((3, 3)))   # sum C diag(dv), m/s
-    C_dth: NDArray = field(default_factory=lambda: np.zeros((3, 3)))  # sum C diag(dtheta), rad
-    dv_b: NDArray = field(default_factory=lambda: np.zeros(3))
-    dth_b: NDArray = field(default_factory=lambda: np.zeros(3))
 
-    def clear(self) -> None:
-        self.T = 0.0
-        self.C_dv[:] = 0.0
-        self.C_dth[:] = 0.0
-        self.dv_b[:] = 0.0
-        self.dth_b[:] = 0.0
+@njit(cache=True)
+def _cov_from_acc(lat, h, v, C, acc, P, F, Qc, i_sg, i_sa, i_gp, gp_tau, wf):  # pragma: no cover - numba
+    """Propagate ``P`` over the accumulated interval (``F`` at the interval's end), reset the sums;
+    ``wf`` (6,) receives the interval's mean body rate and specific force."""
+    T = acc[_ACC_T]
+    if T > 0.0:
+        Cdf = acc[_ACC_CDV:_ACC_CDV + 9].copy().reshape(3, 3) / T
+        Cdw = acc[_ACC_CDTH:_ACC_CDTH + 9].copy().reshape(3, 3) / T
+        _fill_F(F, lat, h, v[0], v[1], v[2], C, Cdf, Cdw, i_sg, i_sa)
+        if i_gp >= 0:
+            for j in range(3):
+                F[i_gp + j, i_gp + j] = -1.0 / gp_tau
+        _cov_step(P, F, Qc, T)
+        for c in range(3):
+            wf[c] = acc[_ACC_DTH + c] / T
+            wf[3 + c] = acc[_ACC_DV + c] / T
+    acc[:] = 0.0
+
+
+@njit(cache=True)
+def _propagate_kernel(t, a_raw, u_raw, t_prev, bg, ba, sg, sa, use_sg, use_sa, state, prev, Cnb, flags,
+                      n_cov, n_acc, acc, P, F, Qc, i_sg, i_sa, i_gp, gp_tau, wf):  # pragma: no cover - numba
+    """One block of raw increments: remove the bias (and scale factor) estimates, run the strapdown,
+    accumulate the interval sums and propagate ``P`` at each covariance-interval end.  Returns the
+    number of samples in the open interval, or -1 if the times do not increase from ``t_prev``."""
+    m = t.shape[0]
+    a = np.empty((m, 3))
+    u = np.empty((m, 3))
+    tp = t_prev
+    for k in range(m):
+        dt = t[k] - tp
+        if not dt > 0.0:
+            return -1
+        tp = t[k]
+        for c in range(3):
+            ak = a_raw[k, c] - dt * bg[c]
+            uk = u_raw[k, c] - dt * ba[c]
+            if use_sg:
+                ak /= 1.0 + sg[c]
+            if use_sa:
+                uk /= 1.0 + sa[c]
+            a[k, c] = ak
+            u[k, c] = uk
+    lat, lon, h = np.empty(m), np.empty(m), np.empty(m)
+    v = np.empty((m, 3))
+    C = np.empty((m, 3, 3))
+    strapdown_kernel(t, a, u, state, prev, Cnb, flags, lat, lon, h, v, C)
+    tp = t_prev
+    for k in range(m):
+        acc[_ACC_T] += t[k] - tp
+        tp = t[k]
+        for c in range(3):
+            acc[_ACC_DV + c] += u[k, c]
+            acc[_ACC_DTH + c] += a[k, c]
+            for r in range(3):
+                acc[_ACC_CDV + 3 * r + c] += C[k, r, c] * u[k, c]
+                acc[_ACC_CDTH + 3 * r + c] += C[k, r, c] * a[k, c]
+        n_acc += 1
+        if n_acc >= n_cov:
+            _cov_from_acc(lat[k], h[k], v[k], C[k], acc, P, F, Qc, i_sg, i_sa, i_gp, gp_tau, wf)
+            n_acc = 0
+    return n_acc
 
 
 class InsFilter:
@@ -410,14 +448,16 @@ class InsFilter:
         self._n_cov = max(1, int(round(imu_rate_hz / covariance_rate_hz)))
         self._dt0 = 1.0 / imu_rate_hz
         self._n_acc = 0
-        self._acc = _Interval()
+        self._acc = np.zeros(25)
         self._kf = KalmanFilter(dim_x=self.n, dim_z=1)
         self._gate_p = float(gate_probability)
         self._chi2: dict[int, float] = {}
         self.rejections: list[Rejection] = []
         self.updates: dict[str, int] = {}
-        self.omega_ib_b = np.zeros(3)
-        self.f_b = np.zeros(3)
+        #: mean body rate and specific force over the last covariance interval (views of one array)
+        self._wf = np.zeros(6)
+        self.omega_ib_b = self._wf[0:3]
+        self.f_b = self._wf[3:6]
         Qc = np.zeros(self.n)
         Qc[L["att"]] = noise.gyro_arw_rpss**2
         Qc[L["vel"]] = noise.accel_vrw_mpsps**2
@@ -430,6 +470,7 @@ class InsFilter:
         self._F = np.zeros((self.n, self.n))
         self._i_sg = L["sg"].start if "sg" in L else -1
         self._i_sa = L["sa"].start if "sa" in L else -1
+        self._i_gp = L["gp"].start if "gp" in L else -1
 
     # ------------------------------------------------------------------ state access
     @property
@@ -445,68 +486,36 @@ class InsFilter:
     def propagate(self, t_s: NDArray, dtheta_b: NDArray, dv_b: NDArray) -> None:
         """Integrate raw IMU increments (the filter removes its bias and scale factor estimates).
 
-        One strapdown call for the whole block; the covariance is propagated at each
-        covariance-interval boundary inside it, from the trajectory's sums over the interval.
+        One compiled call for the whole block: the strapdown, the sums over each covariance
+        interval, and the covariance propagation at each interval boundary inside the block.
         """
         m = len(t_s)
         if m == 0:
             return
         t = np.ascontiguousarray(t_s, dtype=float)
-        dt = np.diff(t, prepend=self.t_s)
-        if not (dt > 0.0).all():
-            raise ValueError(f"increment times must increase from the filter time {self.t_s} s")
-        a = np.asarray(dtheta_b, float) - dt[:, None] * self.bg
-        u = np.asarray(dv_b, float) - dt[:, None] * self.ba
-        if "sg" in self.layout:
-            a = a / (1.0 + self.sg)
-        if "sa" in self.layout:
-            u = u / (1.0 + self.sa)
+        a = np.ascontiguousarray(dtheta_b, dtype=float)
+        u = np.ascontiguousarray(dv_b, dtype=float)
         if a.shape != (m, 3) or u.shape != (m, 3):
             raise ValueError(f"increments must have shapes ({m}, 3); got {a.shape}, {u.shape}")
-        traj = self.sd.process_checked(t, a, u)
-        C = traj.C_nb
-        first = self._n_cov - self._n_acc
-        cuts = list(range(first, m, self._n_cov))
-        bounds = [0] + [c for c in cuts if 0 < c < m] + [m]
-        nb = len(bounds) - 1
-        CU, CA = np.zeros((nb, 3, 3)), np.zeros((nb, 3, 3))
-        US, AS = np.zeros((nb, 3)), np.zeros((nb, 3))
-        _interval_sums(C, a, u, np.array(bounds, dtype=np.int64), CU, CA, US, AS)
-        acc = self._acc
-        t_prev = self.t_s
-        for j, (i, k) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
-            acc.T += float(t[k - 1] - t_prev)
-            t_prev = float(t[k - 1])
-            acc.C_dv += CU[j]
-            acc.C_dth += CA[j]
-            acc.dv_b += US[j]
-            acc.dth_b += AS[j]
-            self._n_acc += k - i
-            if self._n_acc >= self._n_cov:
-                self._propagate_cov(traj.lat_rad[k - 1], traj.h_m[k - 1], traj.v_n[k - 1], C[k - 1])
+        L, sd = self.layout, self.sd
+        self.P = np.ascontiguousarray(self.P, dtype=float)
+        n = _propagate_kernel(t, a, u, self.t_s, self.bg, self.ba, self.sg, self.sa, "sg" in L, "sa" in L,
+                              sd._state, sd._prev, sd._C, sd._flags,  # noqa: SLF001
+                              self._n_cov, self._n_acc, self._acc, self.P, self._F, self._Qc_diag,
+                              self._i_sg, self._i_sa, self._i_gp, self._gp_tau, self._wf)
+        if n < 0:
+            raise ValueError(f"increment times must increase from the filter time {self.t_s} s")
+        self._n_acc = n
         self.t_s = float(t[-1])
 
     def flush(self) -> None:
         """Propagate the covariance over the part of the interval integrated so far (before an update)."""
         if self._n_acc:
             s = self.sd._state  # noqa: SLF001
-            self._propagate_cov(s[1], s[3], s[4:7], self.sd._C)  # noqa: SLF001
-
-    def _propagate_cov(self, lat: float, h: float, v: NDArray, C: NDArray) -> None:
-        acc = self._acc
-        T = acc.T
-        if T > 0:
-            _fill_F(self._F, lat, h, v[0], v[1], v[2], np.ascontiguousarray(C), acc.C_dv / T, acc.C_dth / T,
-                    self._i_sg, self._i_sa)
-            if "gp" in self.layout:
-                g = self.layout["gp"]
-                self._F[g, g] = -np.eye(3) / self._gp_tau
-            self.P = np.ascontiguousarray(self.P)
-            _cov_step(self.P, self._F, self._Qc_diag, T)
-            self.omega_ib_b = acc.dth_b / T
-            self.f_b = acc.dv_b / T
-        acc.clear()
-        self._n_acc = 0
+            self.P = np.ascontiguousarray(self.P, dtype=float)
+            _cov_from_acc(s[1], s[3], s[4:7].copy(), self.sd._C, self._acc, self.P, self._F,  # noqa: SLF001
+                          self._Qc_diag, self._i_sg, self._i_sa, self._i_gp, self._gp_tau, self._wf)
+            self._n_acc = 0
 
     def dynamics_matrix(self, C_diag_f: NDArray, C_diag_w: NDArray, lat: float, h: float, v: NDArray,
                         C: NDArray) -> NDArray:
