@@ -12,14 +12,15 @@ vehicle, sensors, strategy and scoring are exactly those of ``alignlab run``.
 Use::
 
     import gymnasium
-    env = gymnasium.make("alignlab/CarAlign-v0", budget_s=120.0)   # after register_envs()
+    env = gymnasium.make("alignlab/CarAlign-v0", budget_s=120.0)   # no alignlab import needed
     obs, info = env.reset(seed=0)
 
-The environments are registered by :func:`register_envs` (the package's
-``gymnasium.envs`` entry point, for gymnasium versions that load plugins) or on demand
-with the module-qualified id ``"alignlab.envs.gym_env:alignlab/CarAlign-v0"`` (gymnasium
-1.x has no plugin loader: see ``docs/gym.md``).  Options, spaces and the reward are in
-``docs/gym.md``.
+The ids are registered when gymnasium is imported, by the start-up hook that alignlab installs
+(``alignlab-gym-autoload.pth``, :mod:`alignlab.envs._gym_autoload`: gymnasium 1.x no longer
+loads entry-point plugins), and again (idempotently) by :func:`register_envs`: the package's
+``gymnasium.envs`` entry point, also run when this module is imported.  Without the hook
+(``python -S``) use the module-qualified id ``"alignlab.envs.gym_env:alignlab/CarAlign-v0"``.
+Options, spaces, the reward and the speed figures are in ``docs/gym.md``.
 """
 
 from __future__ import annotations
@@ -44,11 +45,16 @@ ENV_IDS = {"car": "alignlab/CarAlign-v0", "boat": "alignlab/BoatAlign-v0", "quad
 _SITE = {"lat_deg": 45.0, "lon_deg": -4.5, "height_m": 20.0}
 _IMU = {"grade": "industrial", "rate_hz": 100}
 _GNSS = {"preset": "sps", "rate_hz": 5}
+#: physics rate of the default car scenario, Hz.  500 Hz (2 ms steps, a fifth of the tyre contact's
+#: 10 ms time constant) halves the cost of the car physics against ``alignlab run``'s 1 kHz default
+#: with the same truth accuracy (docs/gym.md "Speed"); ``overrides=["simulation.physics_hz=1000"]``
+#: gives the 1 kHz physics.  A scenario passed by the user keeps its own rate.
+CAR_ENV_PHYSICS_HZ = 500.0
 #: the scenario each environment uses when none is given: MEMS (industrial) IMU + GNSS, gnss-inmotion
 DEFAULT_SCENARIOS: dict[str, dict] = {
     "car": {"name": "car-align-env", "duration_s": 120.0, "seed": 0, "site": _SITE,
             "vehicle": {"kind": "car", "heading_deg": 30.0}, "imu": _IMU, "gnss": _GNSS,
-            "strategy": {"method": "gnss-inmotion"}},
+            "strategy": {"method": "gnss-inmotion"}, "simulation": {"physics_hz": CAR_ENV_PHYSICS_HZ}},
     "boat": {"name": "boat-align-env", "duration_s": 120.0, "seed": 0, "site": _SITE,
              "vehicle": {"kind": "boat", "heading_deg": 30.0}, "imu": _IMU, "gnss": _GNSS,
              "strategy": {"method": "gnss-inmotion"}},
@@ -480,11 +486,16 @@ class RecordEpisodes(gym.Wrapper):
 
 
 def register_envs() -> None:
-    """Register the three environments with gymnasium (idempotent): the ``gymnasium.envs`` entry point."""
-    for kind, env_id in ENV_IDS.items():
-        if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=f"alignlab.envs.gym_env:{ENV_CLASSES[kind].__name__}",
-                         disable_env_checker=False)
+    """Register the three environments with gymnasium (idempotent; ids already registered are
+    skipped, so there is no re-registration warning): the ``gymnasium.envs`` entry point.
+
+    The same table and the same call as the start-up hook (:mod:`alignlab.envs._gym_autoload`),
+    which normally has registered them already when gymnasium was imported."""
+    from gymnasium.envs import registration
+
+    from ._gym_autoload import register
+
+    register(registration)
 
 
 # registration when gymnasium imports this module by a module-qualified id
@@ -492,30 +503,46 @@ def register_envs() -> None:
 register_envs()
 
 
-def benchmark(budget_s: float = 120.0, episodes: int = 2, seed: int = 0) -> dict:
+def benchmark(budget_s: float = 120.0, episodes: int = 2, seed: int = 0, physics_hz: float | None = None) -> dict:
     """Environment steps per second (1 s decision period, car, gnss-inmotion, MEMS + GNSS) on one core.
 
-    A first episode (not timed) compiles the kernels; then ``episodes`` timed episodes of a plan
-    with holds, accelerations, turns and braking; the reference is the last episode's plan and
-    seed as a scenario through ``Run.run`` (no environment), measured in the same process.
+    A first episode (not timed) compiles the kernels and, 25 steps in (turning at 10 m/s), times
+    raw MuJoCo stepping of the same model from that state for 10 decision periods (``mj_step``
+    with the controls held, no driver, no data extraction; ``MujocoVehicle.raw_step``); then
+    ``episodes`` timed episodes of a plan with holds, accelerations, turns and braking; the
+    runner reference is the last episode's plan and seed as a scenario through ``Run.run`` (no
+    environment), measured in the same process.  ``physics_hz``: None for the default scenario's
+    rate (:data:`CAR_ENV_PHYSICS_HZ`), else ``simulation.physics_hz``.
+
+    Returns ``env_steps_per_s``, ``reset_s`` (mean), ``steps``, ``runner_only_chunks_per_s``,
+    ``env_overhead_ratio`` (environment time per step / runner time per chunk), ``physics_hz``,
+    ``raw_mujoco_period_s`` (raw stepping of one decision period) and ``env_step_to_raw_ratio``
+    (environment time per step / ``raw_mujoco_period_s``).
     """
     import time
 
     from .runner import Run
     from .scenario import validate_scenario
 
-    env = CarAlignEnv(budget_s=budget_s)
+    overrides = [] if physics_hz is None else [f"simulation.physics_hz={float(physics_hz):g}"]
+    env = CarAlignEnv(budget_s=budget_s, overrides=overrides)
     actions = ([0] * 10 + [2] * 10 + [5] * 10 + [1] * 10 + [3] * 10 + [0] * 10) * int(budget_s // 60 + 1)
+    period_steps = int(round(env.scenario.physics_hz * env.decision_period_s))
+    raw: list[float] = []
 
-    def episode(s: int) -> int:
+    def warm_up(s: int) -> None:
         env.reset(seed=s)
         done, k = False, 0
         while not done:
             *_, term, trunc, _ = env.step(actions[k])
             done, k = term or trunc, k + 1
-        return k
+            if k == min(25, env.max_steps):                  # turning at 10 m/s (in the default plan)
+                env.vehicle.raw_step(period_steps)          # its own mjData, from the current state
+                t0 = time.perf_counter()
+                env.vehicle.raw_step(10 * period_steps)
+                raw.append((time.perf_counter() - t0) / 10)
 
-    episode(seed + 1000)                             # warm-up: numba compilation
+    warm_up(seed + 1000)                             # warm-up: numba compilation; the raw reference
     steps, wall, resets = 0, 0.0, 0.0
     for ep in range(episodes):
         t0 = time.perf_counter()
@@ -524,14 +551,16 @@ def benchmark(budget_s: float = 120.0, episodes: int = 2, seed: int = 0) -> dict
         t1 = time.perf_counter()
         steps += _timed_rest(env, actions)
         wall += time.perf_counter() - t1
-    raw = copy.deepcopy(env._raw)
-    raw["manoeuvre"] = [{m.key: (m.duration_s if m.kind in ("hold", "cruise") else _table(m))} for m in env.plan]
-    raw["seed"] = env.run_scenario.seed
+    raw_sc = copy.deepcopy(env._raw)
+    raw_sc["manoeuvre"] = [{m.key: (m.duration_s if m.kind in ("hold", "cruise") else _table(m))} for m in env.plan]
+    raw_sc["seed"] = env.run_scenario.seed
     t0 = time.perf_counter()
-    Run(validate_scenario(raw)).run()
+    Run(validate_scenario(raw_sc)).run()
     ref = time.perf_counter() - t0
     return {"env_steps_per_s": steps / wall, "reset_s": resets / episodes, "steps": steps,
-            "runner_only_chunks_per_s": budget_s / ref, "env_overhead_ratio": (wall / steps) / (ref / budget_s)}
+            "runner_only_chunks_per_s": budget_s / ref, "env_overhead_ratio": (wall / steps) / (ref / budget_s),
+            "physics_hz": env.scenario.physics_hz, "raw_mujoco_period_s": raw[0],
+            "env_step_to_raw_ratio": (wall / steps) / raw[0]}
 
 
 def _timed_rest(env, actions) -> int:
@@ -556,4 +585,5 @@ if __name__ == "__main__":
     import sys
 
     if "--bench" in sys.argv:
-        print(json.dumps(benchmark()))
+        hz = float(sys.argv[sys.argv.index("--physics-hz") + 1]) if "--physics-hz" in sys.argv else None
+        print(json.dumps(benchmark(physics_hz=hz)))

@@ -12,6 +12,7 @@ import subprocess
 import sys
 import textwrap
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -165,6 +166,53 @@ def test_no_observation_field_is_derived_from_the_truth():
     # the perturbation took: the truth-based scores (info) moved by the 90 deg, the observations did not
     done = [(x, y) for x, y in zip(errs_a, errs_b, strict=True) if x is not None]
     assert done and all(abs(abs(x - y) - 90.0) < 1.0 for x, y in done)
+
+
+def test_car_physics_rate_default_and_the_1khz_option():
+    from alignlab.envs.gym_env import CAR_ENV_PHYSICS_HZ
+    from alignlab.envs.scenario import load_scenario
+
+    assert CAR_ENV_PHYSICS_HZ == 500.0 and CarAlignEnv().scenario.physics_hz == 500.0
+    assert CarAlignEnv(overrides=["simulation.physics_hz=1000"]).scenario.physics_hz == 1000.0
+    # a scenario given by the user keeps its own rate
+    own = load_scenario("car-gnss-inmotion").physics_hz
+    assert CarAlignEnv(scenario="car-gnss-inmotion").scenario.physics_hz == own
+
+
+def _truth_of_episode(hz: float, seed: int) -> dict:
+    """The truth at the 100 Hz IMU instants of a MOVES episode with physics at ``hz``."""
+    from alignlab.models.rotations import dcm_to_euler
+
+    env = CarAlignEnv(budget_s=20.0, overrides=[f"simulation.physics_hz={hz:g}"])
+    env.reset(seed=seed)
+    seen: list = []
+    chunks = env.run._chunks
+    env.run._chunks = (seen.append(c) or c for c in chunks)
+    for a in MOVES:
+        *_, info = env.step(a)
+    r = int(round(hz / env.scenario.imu.rate_hz))
+    C = np.concatenate([c.C_nb for c in seen])[r - 1::r]
+    return {"t": np.concatenate([c.t_s for c in seen])[r - 1::r],
+            "pos": np.concatenate([c.pos_w for c in seen])[r - 1::r],
+            "v": np.concatenate([c.v_n for c in seen])[r - 1::r],
+            "euler_deg": np.degrees(np.array(dcm_to_euler(C)).T), "distance_m": info["distance_m"]}
+
+
+def test_500hz_car_physics_keeps_the_truth():
+    """The environment's 500 Hz car physics and the 1 kHz of ``alignlab run``, each against 2 kHz
+    (same plan and seed, at the 100 Hz IMU instants of a 20 s episode with a 5 m/s drive, a turn
+    and a stop): both within 1 cm, 1.5 cm/s and 0.05 deg of it (seen: 500 Hz 4.4 mm, 2.5 mm/s,
+    0.018 deg; 1 kHz 1.5 mm, 8.4 mm/s, 0.030 deg, its brakes locking at another control tick)."""
+    ref = _truth_of_episode(2000.0, 7)
+    assert ref["distance_m"] > 40.0 and np.ptp(ref["euler_deg"][:, 2]) > 5.0   # it drove and turned
+    for hz in (500.0, 1000.0):
+        a = _truth_of_episode(hz, 7)
+        np.testing.assert_allclose(a["t"], ref["t"], rtol=0, atol=1e-9)
+        assert abs(a["distance_m"] - ref["distance_m"]) < 5e-3, hz
+        assert np.abs(a["pos"] - ref["pos"]).max() < 0.01, hz
+        assert np.abs(a["v"] - ref["v"]).max() < 0.015, hz
+        de = (a["euler_deg"] - ref["euler_deg"] + 180.0) % 360.0 - 180.0
+        assert np.abs(de).max() < 0.05, hz
 
 
 def test_observe_takes_no_truth():
@@ -328,6 +376,174 @@ def test_infeasible_primitive_falls_back_and_says_so():
 
 
 # --------------------------------------------------------------------------- registration
+# gymnasium 1.x no longer loads the ``gymnasium.envs`` entry points: the installed
+# ``alignlab-gym-autoload.pth`` (envs/_gym_autoload.py, written by setup.py) registers the ids when
+# gymnasium is imported.  These tests run fresh interpreters of the test venv.
+
+
+def _python(code: str, *args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, *args, "-c", textwrap.dedent(code)], capture_output=True, text=True,
+                          timeout=300, env=env)
+
+
+def _installed_hook() -> Path | None:
+    """The ``.pth`` in a site directory of this interpreter (where site.py runs it), or None."""
+    import site
+
+    from alignlab.envs import _gym_autoload as H
+
+    dirs = [*site.getsitepackages(), site.getusersitepackages()]
+    return next((Path(d) / H.PTH_NAME for d in dirs if (Path(d) / H.PTH_NAME).is_file()), None)
+
+
+def test_the_start_up_hook_is_installed_and_current():
+    from alignlab.envs import _gym_autoload as H
+
+    pth = _installed_hook()
+    assert pth is not None, (
+        f"{H.PTH_NAME} is not installed with alignlab: reinstall with pip install -e . (setup.py writes it)")
+    text = pth.read_text(encoding="utf-8")
+    assert text.startswith("import sys; ") and text.count("\n") == 1          # one line that site.py executes
+    src = (Path(H.__file__)).read_text(encoding="utf-8")
+    assert text == H.pth_line(src), f"{pth} is older than envs/_gym_autoload.py: reinstall (pip install -e .)"
+
+
+_MAKE_PLAIN = """
+import sys, warnings
+warnings.simplefilter("error")                  # gymnasium warns on re-registration: that fails here
+import gymnasium
+before = sorted(m for m in sys.modules if m == "alignlab" or m.startswith("alignlab."))
+assert not before, before
+spec = gymnasium.spec("alignlab/CarAlign-v0")
+print("SPEC", spec.entry_point)
+env = gymnasium.make("alignlab/CarAlign-v0", budget_s=3.0)
+obs, _ = env.reset(seed=0)
+for a in (2, 2, 2):
+    obs, reward, term, trunc, info = env.step(a)
+print("OK", env.spec.id, obs.shape, type(env.unwrapped).__name__, info["t_s"], term, info["distance_m"] > 0.5)
+# the declared entry point (a gymnasium that loads plugins calls it in the namespace of its name)
+from importlib.metadata import entry_points
+(ep,) = [e for e in entry_points(group="gymnasium.envs") if e.name == "alignlab"]
+assert ep.value == "alignlab.envs.gym_env:register_envs", ep.value
+with gymnasium.envs.registration.namespace(ep.name):
+    ep.load()()
+ep.load()()
+for i in ("alignlab/CarAlign-v0", "alignlab/BoatAlign-v0", "alignlab/QuadAlign-v0"):
+    assert gymnasium.spec(i).entry_point.startswith("alignlab.envs.gym_env:")
+print("OK", type(gymnasium.make("alignlab/QuadAlign-v0", budget_s=2.0).unwrapped).__name__)
+"""
+
+
+def test_gymnasium_make_plain_id_in_a_fresh_interpreter():
+    """``gymnasium.make("alignlab/CarAlign-v0")`` with no alignlab import before it; the env steps;
+    registering again (the entry point, in or out of a plugin namespace) does not warn."""
+    if _installed_hook() is None:
+        pytest.fail("alignlab-gym-autoload.pth is not installed: reinstall with pip install -e .")
+    p = _python(_MAKE_PLAIN)
+    assert p.returncode == 0, p.stdout + p.stderr[-3000:]
+    assert "SPEC alignlab.envs.gym_env:CarAlignEnv" in p.stdout
+    assert f"OK {ENV_IDS['car']} ({len(T.OBS_NAMES)},) CarAlignEnv 3.0 True True" in p.stdout
+    assert "OK QuadAlignEnv" in p.stdout
+
+
+def test_python_start_up_imports_nothing_for_the_hook():
+    """Start-up runs the hook (a finder at the front of sys.meta_path) but imports no gymnasium,
+    mujoco, numpy or alignlab; importing alignlab's modules directly still registers nothing twice."""
+    if _installed_hook() is None:
+        pytest.fail("alignlab-gym-autoload.pth is not installed: reinstall with pip install -e .")
+    p = _python("""
+        import sys
+        heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("gymnasium", "mujoco", "numpy", "numba", "alignlab"))
+        hooks = [f for f in sys.meta_path if getattr(f, "_alignlab_gym_autoload", False)]
+        print("HEAVY", heavy, "HOOKS", len(hooks))
+    """)
+    assert p.returncode == 0 and p.stderr == "", p.stderr[-3000:]
+    assert "HEAVY [] HOOKS 1" in p.stdout
+    p = _python("""
+        import warnings
+        warnings.simplefilter("error")
+        import alignlab.envs.gym_env as g          # imports gymnasium (hook registers), then register_envs()
+        import gymnasium
+        print("OK", sum(i.startswith("alignlab/") for i in gymnasium.registry))
+    """)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "OK 3" in p.stdout
+
+
+_FAKE_GYM = {
+    "gymnasium/__init__.py": "from gymnasium.envs.registration import registry, register\n",
+    "gymnasium/envs/__init__.py": "",
+    "gymnasium/envs/registration.py": "registry = {}\ndef register(id, entry_point):\n    registry[id] = entry_point\n",
+}
+
+
+def _site_with_hook(tmp_path, files: dict[str, str]):
+    """A site directory holding only the hook (no alignlab) and ``files`` (a stand-in gymnasium)."""
+    from alignlab.envs import _gym_autoload as H
+
+    site = tmp_path / "site"
+    site.mkdir(parents=True)
+    (site / H.PTH_NAME).write_text(H.pth_line(Path(H.__file__).read_text(encoding="utf-8")), encoding="utf-8")
+    for name, text in files.items():
+        (site / name).parent.mkdir(parents=True, exist_ok=True)
+        (site / name).write_text(text, encoding="utf-8")
+    return site
+
+
+_ISOLATED = """
+import site, sys
+sys.path[:] = [p for p in sys.path if "site-packages" not in p]    # stdlib only: no alignlab, no gymnasium
+site.addsitedir({site!r})
+print("HOOK", sum(getattr(f, "_alignlab_gym_autoload", False) for f in sys.meta_path))
+"""
+
+
+def test_the_hook_with_alignlab_gone_or_gymnasium_odd_does_nothing_harmful(tmp_path):
+    """The ``.pth`` left behind by a half-uninstalled alignlab: start-up is silent; a gymnasium
+    gets string entry points only (alignlab is not imported); a gymnasium without ``registry``
+    or without ``register`` imports as usual; no gymnasium at all raises the usual error."""
+    site = _site_with_hook(tmp_path, _FAKE_GYM)
+    p = _python(_ISOLATED.format(site=str(site)) + textwrap.dedent("""
+        import gymnasium
+        print("REG", sorted(gymnasium.registry.items()))
+        print("ALIGNLAB", [m for m in sys.modules if m.startswith("alignlab")])
+    """), "-S")
+    assert p.returncode == 0 and p.stderr == "", p.stderr[-3000:]
+    assert "HOOK 1" in p.stdout and "ALIGNLAB []" in p.stdout
+    assert ("REG [('alignlab/BoatAlign-v0', 'alignlab.envs.gym_env:BoatAlignEnv'), ('alignlab/CarAlign-v0', "
+            "'alignlab.envs.gym_env:CarAlignEnv'), ('alignlab/QuadAlign-v0', 'alignlab.envs.gym_env:QuadAlignEnv')]"
+            in p.stdout)
+    # an id that is there already is left alone
+    site2 = _site_with_hook(tmp_path / "b", {**_FAKE_GYM, "gymnasium/envs/registration.py":
+                                             "registry = {'alignlab/CarAlign-v0': 'mine'}\n"
+                                             "def register(id, entry_point):\n    registry[id] = entry_point\n"})
+    p = _python(_ISOLATED.format(site=str(site2)) + "import gymnasium\nprint('CAR', gymnasium.registry['alignlab/CarAlign-v0'])\n",
+                "-S")
+    assert p.returncode == 0 and "CAR mine" in p.stdout, p.stdout + p.stderr[-3000:]
+    # odd gymnasium modules: imported as they are, nothing raised
+    for i, reg in enumerate(["x = 1\n", "registry = None\n", "raise ImportError('broken gymnasium')\n"]):
+        site3 = _site_with_hook(tmp_path / f"c{i}", {**_FAKE_GYM, "gymnasium/__init__.py": "",
+                                                     "gymnasium/envs/registration.py": reg})
+        p = _python(_ISOLATED.format(site=str(site3)) + textwrap.dedent("""
+            try:
+                import gymnasium.envs.registration as r
+                print("IMPORTED", sorted(k for k in vars(r) if not k.startswith("__")))
+            except ImportError as e:
+                print("IMPORTERROR", e)
+        """), "-S")
+        assert p.returncode == 0 and p.stderr == "", p.stderr[-3000:]
+        assert ("IMPORTERROR broken gymnasium" if i == 2 else "IMPORTED") in p.stdout, p.stdout
+    # no gymnasium installed: the usual ModuleNotFoundError
+    site4 = _site_with_hook(tmp_path / "d", {})
+    p = _python(_ISOLATED.format(site=str(site4)) + "import gymnasium\n", "-S")
+    assert p.returncode == 1 and "ModuleNotFoundError: No module named 'gymnasium'" in p.stderr, p.stderr[-3000:]
+    assert "HOOK 1" in p.stdout
+
+
+def test_hook_table_is_the_environments():
+    from alignlab.envs import _gym_autoload as H
+
+    assert H.ENTRY_POINTS == {ENV_IDS[k]: f"alignlab.envs.gym_env:{c.__name__}" for k, c in ENV_CLASSES.items()}
 
 
 _MAKE = """
@@ -336,19 +552,10 @@ assert not any(m.startswith("alignlab") for m in sys.modules)
 env = gymnasium.make("alignlab.envs.gym_env:alignlab/CarAlign-v0", budget_s=2.0)
 obs, _ = env.reset(seed=0)
 print("OK", env.spec.id, obs.shape)
-from importlib.metadata import entry_points
-(ep,) = [e for e in entry_points(group="gymnasium.envs") if e.name == "alignlab"]
-assert ep.value == "alignlab.envs.gym_env:register_envs"
-ep.load()()
-for i in ("alignlab/CarAlign-v0", "alignlab/BoatAlign-v0", "alignlab/QuadAlign-v0"):
-    assert i in gymnasium.registry
-print("OK", type(gymnasium.make("alignlab/BoatAlign-v0", budget_s=2.0).unwrapped).__name__)
 """
 
 
-def test_gymnasium_make_without_importing_alignlab_first():
-    p = subprocess.run([sys.executable, "-c", _MAKE], capture_output=True, text=True, timeout=300)
-    if "PackageNotFoundError" in p.stderr or "ValueError: not enough values" in p.stderr:
-        pytest.skip("alignlab is not installed (pip install -e .): no entry point metadata")
+def test_module_qualified_id_still_works():
+    p = _python(_MAKE)
     assert p.returncode == 0, p.stderr[-2000:]
-    assert f"OK {ENV_IDS['car']} ({len(T.OBS_NAMES)},)" in p.stdout and "OK BoatAlignEnv" in p.stdout
+    assert f"OK {ENV_IDS['car']} ({len(T.OBS_NAMES)},)" in p.stdout

@@ -119,6 +119,9 @@ def _run_steps_forced(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, o
             out[t, nq + i] = qvel[i]
 
 
+_LOOK_UP = object()      # MujocoVehicle._run: look the force kernel up
+
+
 class MujocoVehicle:
     """Base class of the MuJoCo vehicles (car, boat, quadrotor).
 
@@ -211,11 +214,14 @@ class MujocoVehicle:
         self._check_warnings()
         self._check(self._state, "settling")
 
-    def _run(self, U: NDArray, out: NDArray, k: int | None = None, X: NDArray | None = None) -> None:
+    def _run(self, U: NDArray, out: NDArray, k: int | None = None, X: NDArray | None = None,
+             fn=_LOOK_UP) -> None:
         """Step the physics ``len(U)`` times from ``self.data`` (the state at physics step ``k``)
         with the held controls ``self._u`` plus the per-step disturbance controls ``U`` and,
-        for a vehicle with a force kernel, the per-step external inputs ``X`` (shape (n, nx))."""
-        fn = self._force_kernel()
+        for a vehicle with a force kernel, the per-step external inputs ``X`` (shape (n, nx)).
+        ``fn``: the force kernel if the caller has it already (:meth:`_force_kernel`, None for none)."""
+        if fn is _LOOK_UP:
+            fn = self._force_kernel()
         if fn is None:
             _run_steps(self._m_addr, self._d_addr, U, self._u, *self._d_views, out)
             return
@@ -316,7 +322,8 @@ class MujocoVehicle:
         S, U, MI = self._buffers(n)
         U.fill(0.0)
         self._disturbance(self._k, U)
-        X = self._force_inputs(self._k, n) if self._force_kernel() is not None else None
+        fn = self._force_kernel()                                    # once per chunk, not per control period
+        X = self._force_inputs(self._k, n) if fn is not None else None
         if not np.isfinite(U).all() or (X is not None and not np.isfinite(X).all()):
             raise SimulationError(f"{self.kind}: non-finite disturbance input after t = {self.t_s:.3f} s")
         prev = self._state
@@ -335,7 +342,7 @@ class MujocoVehicle:
             if self._frozen:
                 S[i:j] = prev[0]
             else:
-                self._run(U[i:j], S[i:j], self._k + i, None if X is None else X[i:j])
+                self._run(U[i:j], S[i:j], self._k + i, None if X is None else X[i:j], fn)
             prev = S[j - 1:j]
             i = j
         # MuJoCo's warning counters accumulate over the chunk (bad controls included) and its
