@@ -95,7 +95,7 @@ def _segments(manoeuvres, heading_deg: float) -> list[tuple[float, float, float,
             # a slow tight U-turn: about arc / speed moving (as a triangle of speed), then a stop
             dt = 2.0 * arc / _ROTATE_SPEED_MPS
             add(0.5 * dt, _ROTATE_SPEED_MPS, psi + 0.5 * m.by_deg, "rotate")
-            add(0.5 * dt, 0.0, psi + m.by_deg, "rotate")
+            add(0.5 * dt, 0.0, psi + 0.5 * m.by_deg, "rotate")  # psi is already half-way round
     add(u / _STOP_DECEL_MPS2, 0.0, psi, "stop")
     return out
 
@@ -142,6 +142,25 @@ def motion_summary(manoeuvres, duration_s: float, heading_deg: float = 0.0) -> M
                                 np.append(0.0, [np.interp(min(s[1], T), s[:2], s[2:4]) for s in segs]),
                                 strict=True)) + (() if segs and segs[-1][1] >= T else ((T, 0.0),)),
     )
+
+
+def static_periods(manoeuvres, duration_s: float, heading_deg: float = 0.0) -> tuple:
+    """The planned still positions ``((duration_s, heading_rad), ...)`` of a multi-position plan;
+    the last hold runs to the end of the window."""
+    T = float(duration_s)
+    segs = _segments(manoeuvres, heading_deg)
+    out = []
+    for i, (t0, t1, _u0, _u1, p0, _p1, kind) in enumerate(segs):
+        if kind == "hold" and t0 < T:
+            last = all(s[6] == "stop" for s in segs[i + 1:])
+            out.append(((T if last else min(t1, T)) - t0, math.radians(p0)))
+    return tuple(out)
+
+
+def rotation_rad(manoeuvres, duration_s: float, heading_deg: float = 0.0) -> float:
+    """Total |rotation| of the plan's in-place rotations within the window (rad)."""
+    return sum(abs(math.radians(s[5] - s[4])) for s in _segments(manoeuvres, heading_deg)
+               if s[6] == "rotate" and s[0] < duration_s)
 
 
 def _site_separation_m(kind: str, a: str, b: str) -> float | None:
@@ -200,6 +219,10 @@ def budget_inputs(sc, method: str | None = None, duration_s: float | None = None
     )
     aid = sc.aiding
     st = sc.strategy
+    plan = sc.manoeuvres if manoeuvres is None else manoeuvres
+    kw.update(static_periods=static_periods(plan, T, sc.vehicle.heading_deg),
+              rotation_rad=rotation_rad(plan, T, sc.vehicle.heading_deg),
+              gyro_scale_factor=float(g.scale_factor), gyro_misalignment_rad=float(g.misalignment_rad))
     kw.update(speed_profile=ms.speed_profile,
               initial_heading_sigma_rad=math.radians(st.initial_heading_sigma_deg or 2.0),
               zupt_sigma_mps=st.zupt_sigma_mps if st.zupt else None, zupt_rate_hz=1.0 / st.static_window_s,

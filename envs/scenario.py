@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_serializer
 
 from alignlab.models.errors import ConfigError
 
@@ -183,14 +183,72 @@ class StrategyConfig(_Strict):
 
 
 class ExpectConfig(_Strict):
+    """``[expect]``: limits on one run, and optionally a Monte Carlo expectation.
+
+    Single-run keys: ``*_max`` (absolute final errors of run 0) and ``budget_rel_tol``
+    (the signed heading error against the fixed rows of the budget, envs/budget_cli.budget_check).
+
+    Monte Carlo (``runs = N``, N >= 2, an integer): ``alignlab suite`` runs N sensor-error draws
+    on one vehicle truth (run indices 0 .. N-1, as ``alignlab run --runs N``) and requires, for each
+    angle of ``rms_angles`` (default heading only), the RMS final error over the draws within
+    ``budget_rel_tol`` of the budget's combined one-sigma total (envs/suite.monte_carlo_check);
+    ``budget_rel_tol`` is then required and means that.  A random error cannot be checked on
+    one draw, so the single-run view (``model_dump``, what ``check_expectations`` iterates) leaves
+    out ``runs``, ``rms_angles`` and that ``budget_rel_tol``; the ``*_max`` keys still apply to run 0.
+    """
+
     heading_error_deg_max: float | None = Field(None, gt=0.0)
     roll_error_deg_max: float | None = Field(None, gt=0.0)
     pitch_error_deg_max: float | None = Field(None, gt=0.0)
     heading_sigma_deg_max: float | None = Field(None, gt=0.0)
     velocity_error_mps_max: float | None = Field(None, gt=0.0)
     position_error_m_max: float | None = Field(None, gt=0.0)
-    #: |simulated - predicted| <= budget_rel_tol * |predicted| on the heading (envs/budget_cli.budget_check)
+    #: |simulated - predicted| <= budget_rel_tol * |predicted| on the heading (envs/budget_cli.budget_check);
+    #: with ``runs``: |RMS over the draws - budget total| <= budget_rel_tol * budget total
     budget_rel_tol: float | None = Field(None, gt=0.0, le=1.0)
+    #: Monte Carlo draws (sensor errors, one vehicle truth) for the RMS check; None = single run
+    runs: int | None = Field(None, description="Monte Carlo draws, an integer >= 2")
+    #: angles whose RMS over the draws is checked against the budget (with ``runs``)
+    rms_angles: tuple[Literal["heading", "roll", "pitch"], ...] | None = None
+
+    @field_validator("runs", mode="before")
+    @classmethod
+    def _runs(cls, v: Any) -> Any:
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 2):
+            raise ValueError("must be an integer >= 2 (Monte Carlo draws)")
+        return v
+
+    @field_validator("runs")
+    @classmethod
+    def _runs_tol(cls, v: Any, info: ValidationInfo) -> Any:
+        if v is not None and info.data.get("budget_rel_tol") is None:
+            raise ValueError("needs budget_rel_tol (the relative tolerance of the RMS against the budget)")
+        return v
+
+    @field_validator("rms_angles")
+    @classmethod
+    def _angles(cls, v: Any, info: ValidationInfo) -> Any:
+        if v is not None and (not v or len(set(v)) != len(v)):
+            raise ValueError("must list distinct angles among heading, roll, pitch")
+        if v is not None and info.data.get("runs") is None:
+            raise ValueError("needs runs (the Monte Carlo draws)")
+        return v
+
+    @model_serializer(mode="wrap")
+    def _single_run_view(self, handler) -> dict:
+        d = handler(self)
+        d.pop("runs", None)
+        d.pop("rms_angles", None)
+        if self.runs is not None:
+            d.pop("budget_rel_tol", None)
+        return d
+
+    @property
+    def monte_carlo_angles(self) -> tuple[str, ...]:
+        """The angles of the Monte Carlo RMS check (empty without ``runs``)."""
+        if self.runs is None:
+            return ()
+        return tuple(self.rms_angles or ("heading",))
 
 
 class SimulationConfig(_Strict):

@@ -8,6 +8,14 @@ budget, simulated heading error, thresholds, result), optionally writes JUnit
 XML, and exits 1 if any expectation failed.
 
 * A built-in suite is a folder ``envs/scenarios/<name>/`` (``alignlab suite paper``).
+* A scenario whose ``[expect]`` has ``runs = N`` is a Monte Carlo case (a random budget row, one
+  sigma, cannot be checked on one draw): N sensor-error draws on one vehicle truth (run indices
+  0 .. N-1, exactly as ``alignlab run --runs N``, on the suite's ``--jobs`` processes or its Ray
+  backend), and for each angle of ``expect.rms_angles`` (default heading) the RMS final error over
+  the draws must be within ``budget_rel_tol`` of the budget's combined one-sigma total
+  (:func:`monte_carlo_check`).  The table shows the RMS with its sampling uncertainty,
+  ``RMS / sqrt(2 N)`` (Gaussian errors); the ``*_max`` keys are checked on run 0.  The draws are
+  gathered by run index, so the result does not depend on ``--jobs`` or the backend.
 * A scenario without ``[expect]`` is run, warned about and counted as not checked.
 * A scenario whose ``strategy.method`` is a planned strategy that is not
   registered in this build (see :data:`alignlab.estimator.budget_scenario.METHODS`)
@@ -24,6 +32,8 @@ import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from alignlab.models.errors import ConfigError
 
@@ -47,6 +57,16 @@ class SuiteCase:
     simulated_heading_deg: float | None = None
     thresholds: str = ""
     wall_s: float = 0.0
+    #: the budget's combined one-sigma totals, deg: {"heading_deg", "roll_deg", "pitch_deg"}
+    predicted_total: dict | None = None
+    #: Monte Carlo outcome (``expect.runs``): see :func:`monte_carlo_check`
+    monte_carlo: dict | None = None
+
+    @property
+    def runs(self) -> int | None:
+        """Monte Carlo draws of this case (``expect.runs``), None for a single-run case."""
+        e = self.sc.expect if self.sc is not None else None
+        return None if e is None else e.runs
 
     @property
     def name(self) -> str:
@@ -90,8 +110,12 @@ def collect(items: list[str]) -> list[tuple[Path, str]]:
 def _thresholds(sc) -> str:
     if sc.expect is None:
         return ""
+    e = sc.expect
     parts = []
-    for k, v in sc.expect.model_dump(exclude_none=True).items():
+    if e.runs is not None:
+        parts.append(f"RMS/{e.runs} rel {100 * e.budget_rel_tol:g}%"
+                     + ("" if e.monte_carlo_angles == ("heading",) else f" ({','.join(e.monte_carlo_angles)})"))
+    for k, v in e.model_dump(exclude_none=True).items():
         parts.append(f"rel {100 * v:g}%" if k == "budget_rel_tol" else f"{k.removesuffix('_max')} <= {v:g}")
     return "; ".join(parts)
 
@@ -128,10 +152,20 @@ def prepare(files: list[tuple[Path, str]]) -> list[SuiteCase]:
             b = scenario_budget(case.sc)
             total, fixed, rand = predicted_heading(b)
             case.predicted_heading_deg = total
-            case.predicted_signed_deg = fixed if total is not None and abs(fixed) > 3.0 * rand else None
+            case.predicted_total = dict(b["total"])
+            if case.runs is None:
+                case.predicted_signed_deg = fixed if total is not None and abs(fixed) > 3.0 * rand else None
         except ConfigError:
             pass
+        if case.runs is not None:
+            tol, noise = case.sc.expect.budget_rel_tol, 1.0 / math.sqrt(2.0 * case.runs)
+            if 2.0 * noise > tol:
+                print(f"alignlab suite: warning: {path}: expect.runs = {case.runs}: the RMS of {case.runs} draws "
+                      f"has a sampling uncertainty of {100 * noise:.1f}% (1/sqrt(2N)); with expect.budget_rel_tol = "
+                      f"{100 * tol:g}% the check can fail by chance", file=sys.stderr)
         cases.append(case)
+    if len(bad) == 1:
+        raise ConfigError(f"suite: {bad[0]} (nothing was run)")
     if bad:
         raise ConfigError(f"suite: {len(bad)} bad scenario file(s), nothing was run:\n  " + "\n  ".join(bad))
     return cases
@@ -150,6 +184,68 @@ def _run_one(raw: dict, source: str) -> dict:
             "wall_s": time.perf_counter() - t0}
 
 
+def monte_carlo_check(sc, finals: list[dict], total: dict | None) -> tuple[dict, list[str]]:
+    """The ``expect.runs`` check: per angle of ``expect.rms_angles``, the RMS final error over the
+    draws against the budget's combined one-sigma total (``budget --json`` ``total``).
+
+    ``|RMS - total| <= budget_rel_tol * total``.  The total is ``sqrt((sum of fixed)^2 + sum of
+    sigma^2)`` (budget_scenario), the RMS a Monte Carlo estimates, E[(d + n)^2] = d^2 + sigma^2.
+    The RMS of N draws of a zero-mean Gaussian error has a relative sampling standard deviation
+    of about ``1 / sqrt(2 N)`` (chi distribution with N degrees of freedom), reported as
+    ``rms_sigma_deg``.
+
+    Parameters
+    ----------
+    sc : the validated scenario (its ``expect.runs`` set)
+    finals : the ``final`` objects of runs 0 .. N-1, in run order
+    total : the budget's ``total`` (deg per angle, None where the budget is silent), or None
+
+    Returns
+    -------
+    (summary, failures) : summary ``{"runs", "rel_tol", "angles": {angle: {"predicted_deg",
+        "rms_deg", "rms_sigma_deg", "mean_deg", "diff_rel"}}}``; failures as sentences
+    """
+    e = sc.expect
+    n = len(finals)
+    out: dict = {"runs": n, "rel_tol": e.budget_rel_tol, "angles": {}}
+    fails: list[str] = []
+    for ang in e.monte_carlo_angles:
+        key = f"{ang}_error_deg"
+        vals = [f.get(key) for f in finals]
+        pred = None if total is None else total.get(f"{ang}_deg")
+        if any(v is None for v in vals):
+            fails.append(f"{key} is not available from method {sc.strategy.method!r} in every run "
+                         f"(expect.runs = {e.runs})")
+            continue
+        v = np.asarray(vals, dtype=float)
+        rms = float(np.sqrt(np.mean(v * v)))
+        row = {"predicted_deg": pred, "rms_deg": rms, "rms_sigma_deg": rms / math.sqrt(2.0 * n),
+               "mean_deg": float(np.mean(v)), "diff_rel": None}
+        out["angles"][ang] = row
+        if pred is None or not pred > 0:
+            fails.append(f"the budget predicts no {ang} for method {sc.strategy.method!r}: the {ang} RMS of {n} runs "
+                         f"({rms:.4g} deg) has nothing to be compared with (expect.rms_angles)")
+            continue
+        row["diff_rel"] = (rms - pred) / pred
+        if abs(rms - pred) > e.budget_rel_tol * pred:
+            fails.append(f"{ang} RMS over {n} runs {rms:.4g} deg (+- {row['rms_sigma_deg']:.2g}) vs budget "
+                         f"{pred:.4g} deg: off by {100 * row['diff_rel']:+.1f}% > expect.budget_rel_tol = "
+                         f"{100 * e.budget_rel_tol:g}%")
+    return out, fails
+
+
+def _run_monte_carlo(case: SuiteCase, jobs: int, backend: str, address: str | None) -> dict:
+    """The draws of one Monte Carlo case (envs.montecarlo: one truth, run indices 0 .. N-1)."""
+    from .cli import check_expectations
+    from .montecarlo import run_monte_carlo
+
+    t0 = time.perf_counter()
+    res = run_monte_carlo(case.sc, case.runs, jobs=jobs, backend=backend, address=address)
+    summary, fails = monte_carlo_check(case.sc, res["runs"], case.predicted_total)
+    return {"final": res["final"], "failures": check_expectations(case.sc, res["final"]) + fails,
+            "monte_carlo": summary, "wall_s": time.perf_counter() - t0}
+
+
 def _finish(case: SuiteCase, out: dict | BaseException) -> None:
     if isinstance(out, BaseException):
         case.status, case.reason = "error", f"{type(out).__name__}: {out}"
@@ -157,6 +253,11 @@ def _finish(case: SuiteCase, out: dict | BaseException) -> None:
     case.wall_s = out["wall_s"]
     case.simulated_heading_deg = out["final"].get("heading_error_deg")
     case.failures = list(out["failures"])
+    if "monte_carlo" in out:
+        case.monte_carlo = out["monte_carlo"]
+        h = case.monte_carlo["angles"].get("heading")
+        if h is not None:  # the heading RMS over the runs (else run 0's heading error stays)
+            case.simulated_heading_deg = h["rms_deg"]
     if case.sc.expect is None:
         case.status, case.reason = "not checked", "no [expect] section"
     else:
@@ -165,11 +266,26 @@ def _finish(case: SuiteCase, out: dict | BaseException) -> None:
 
 def run_suite(cases: list[SuiteCase], jobs: int = 1, backend: str = "local", address: str | None = None,
               progress=None) -> list[SuiteCase]:
-    """Run the runnable cases (status ``pending``) and fill in their outcome."""
-    todo = [c for c in cases if c.status == "pending"]
-    for c in todo:
+    """Run the runnable cases (status ``pending``) and fill in their outcome.
+
+    Single-run cases run first (one per worker); then each Monte Carlo case (``expect.runs``)
+    spreads its draws over the same ``jobs`` (or the Ray cluster)."""
+    runnable = [c for c in cases if c.status == "pending"]
+    for c in runnable:
         if c.sc.expect is None:
             print(f"alignlab suite: warning: {c.path}: no [expect] section; run but not checked", file=sys.stderr)
+    todo = [c for c in runnable if c.runs is None]
+    mc = [c for c in runnable if c.runs is not None]
+
+    def run_mc() -> None:
+        for c in mc:
+            try:
+                _finish(c, _run_monte_carlo(c, jobs, backend, address))
+            except Exception as e:  # a failing run is a suite result, not a crash
+                _finish(c, e)
+            if progress:
+                progress(1)
+
     if backend == "ray":
         from .montecarlo import import_ray, ray_session
 
@@ -188,6 +304,7 @@ def run_suite(cases: list[SuiteCase], jobs: int = 1, backend: str = "local", add
                         _finish(refs[r], e)
                     if progress:
                         progress(1)
+            run_mc()
         finally:
             if started:
                 ray.shutdown()
@@ -209,6 +326,8 @@ def run_suite(cases: list[SuiteCase], jobs: int = 1, backend: str = "local", add
                 _finish(c, e)
             if progress:
                 progress(1)
+    if backend != "ray":
+        run_mc()
     return cases
 
 
@@ -216,9 +335,22 @@ def _f(x, nd=4) -> str:
     return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:+.{nd}f}"
 
 
+def _mc_lines(c: SuiteCase) -> list[str]:
+    """One line per checked angle of a Monte Carlo case: RMS +- sampling sigma vs the budget total."""
+    out = []
+    for ang, r in (c.monte_carlo or {}).get("angles", {}).items():
+        pred = "-" if r["predicted_deg"] is None else f"{r['predicted_deg']:.4g}"
+        diff = "" if r["diff_rel"] is None else f": {100 * r['diff_rel']:+.1f}%"
+        out.append(f"    Monte Carlo {c.monte_carlo['runs']} runs: {ang} RMS {r['rms_deg']:.4g} +- "
+                   f"{r['rms_sigma_deg']:.2g} deg (1/sqrt(2N)), mean {r['mean_deg']:+.2g}, budget {pred} deg{diff} "
+                   f"(limit {100 * c.monte_carlo['rel_tol']:g}%)")
+    return out
+
+
 def format_table(cases: list[SuiteCase]) -> str:
     """The suite table: predicted heading (signed fixed rows when they dominate, else the one-sigma
-    total, marked ~), simulated heading error, thresholds, result."""
+    total, marked ~), simulated heading error (for a Monte Carlo case the RMS over its runs,
+    marked r, with a line per checked angle giving the sampling uncertainty), thresholds, result."""
     head = (f"{'scenario':<38} {'method':<15} {'predicted':>10} {'simulated':>10} {'diff %':>7}  "
             f"{'threshold':<34} {'result':<11}")
     lines = [head, "-" * len(head)]
@@ -227,15 +359,21 @@ def format_table(cases: list[SuiteCase]) -> str:
         pred = _f(c.predicted_signed_deg) if c.predicted_signed_deg is not None else (
             "~" + f"{c.predicted_heading_deg:.4f}" if c.predicted_heading_deg is not None else "-")
         diff = "-"
+        sim = _f(c.simulated_heading_deg)
         if c.predicted_signed_deg and c.simulated_heading_deg is not None:
             diff = f"{100 * (c.simulated_heading_deg - c.predicted_signed_deg) / abs(c.predicted_signed_deg):+.1f}"
-        lines.append(f"{c.name[:38]:<38} {method:<15} {pred:>10} {_f(c.simulated_heading_deg):>10} {diff:>7}  "
+        h = (c.monte_carlo or {}).get("angles", {}).get("heading")
+        if h is not None:
+            sim = f"r{h['rms_deg']:.4f}"
+            diff = "-" if h["diff_rel"] is None else f"{100 * h['diff_rel']:+.1f}"
+        lines.append(f"{c.name[:38]:<38} {method:<15} {pred:>10} {sim:>10} {diff:>7}  "
                      f"{c.thresholds[:34]:<34} {c.status.upper():<11}")
+        lines += _mc_lines(c)
         for msg in c.failures + ([c.reason] if c.reason and c.status != "not checked" else []):
             lines.append(f"    {msg}")
     n = {s: sum(c.status == s for c in cases) for s in ("pass", "fail", "not checked", "skipped", "error")}
     lines.append(f"{len(cases)} scenarios: {n['pass']} passed, {n['fail']} failed, {n['error']} errors, "
-                 f"{n['not checked']} not checked, {n['skipped']} skipped  (heading, deg)")
+                 f"{n['not checked']} not checked, {n['skipped']} skipped  (heading, deg; r = RMS over runs)")
     return "\n".join(lines)
 
 
@@ -287,7 +425,8 @@ def cmd_suite(args) -> int:
                                 "failures": c.failures, "predicted_heading_deg": c.predicted_heading_deg,
                                 "predicted_signed_heading_deg": c.predicted_signed_deg,
                                 "simulated_heading_error_deg": c.simulated_heading_deg,
-                                "threshold": c.thresholds, "wall_s": c.wall_s} for c in cases]}))
+                                "threshold": c.thresholds, "wall_s": c.wall_s,
+                                "monte_carlo": c.monte_carlo} for c in cases]}))
     else:
         print(format_table(cases))
     bad = any(c.status in ("fail", "error") for c in cases)
@@ -308,5 +447,5 @@ def register_cli(sub) -> None:
     s.set_defaults(func=cmd_suite)
 
 
-__all__ = ["SuiteCase", "builtin_suites", "collect", "prepare", "run_suite", "format_table", "write_junit",
-           "register_cli"]
+__all__ = ["SuiteCase", "builtin_suites", "collect", "prepare", "run_suite", "monte_carlo_check", "format_table",
+           "write_junit", "register_cli"]

@@ -200,6 +200,66 @@ def eq17_heading_sigma_rad(gyro_bias_instability_rps: ArrayLike, lat_rad: ArrayL
     return eq16_heading_sigma_rad(gyro_bias_instability_rps, lat_rad)
 
 
+def multi_position_arw_heading_sigma_rad(gyro_arw_rpss: float, static_s, headings_rad, lat_rad: float) -> float:
+    """Eq. 38-39 for a multi-position alignment: the gyro ARW averaged over each static
+    position, the heading and the horizontal gyro bias solved together by least squares (rad).
+
+    Position ``i`` (duration ``T_i``, heading ``psi_i``) measures the horizontal gyro error
+    averaged over ``T_i`` (noise ``ARW / sqrt(T_i)`` per axis, Eq. 39): about West
+    ``-Omega cos L dH + b_W(psi_i)``, about North ``b_N(psi_i)``, with the body bias
+    ``(b_F, b_L)`` projected as in :func:`project_body_to_nw`.  The heading one-sigma is
+    ``sqrt([(A^T W A)^-1]_00)`` over the unknowns ``(dH, b_F, b_L)``.  For 0/180 deg it is
+    ``ARW sqrt(1/T1 + 1/T2) / (2 Omega cos L)``: the constant bias cancels only with equal
+    weights on the two positions, so unequal positions do worse than Eq. 40 over ``T1 + T2``
+    (100 s and 300 s: 1.15 times).  Equal positions give Eq. 40 over the total static time.
+
+    Raises ConfigError when the headings cannot separate the bias from the heading (a single
+    heading, or ``T_i <= 0``).
+    """
+    T = np.asarray(static_s, dtype=float).reshape(-1)
+    psi = np.asarray(headings_rad, dtype=float).reshape(-1)
+    if T.shape != psi.shape or len(T) < 2 or np.any(T <= 0):
+        raise ConfigError(f"multi-position budget: needs two static positions or more with durations > 0, got "
+                          f"{T.tolist()} s", key="manoeuvre")
+    w = horizontal_earth_rate_rps(lat_rad)
+    c, s = np.cos(psi), np.sin(psi)
+    rows = np.concatenate([np.stack([np.full_like(c, -w), -s, c], axis=1), np.stack([np.zeros_like(c), c, s], axis=1)])
+    wts = np.concatenate([T, T])
+    info = rows.T @ (rows * wts[:, None])
+    d = np.sqrt(np.diag(info))
+    q = info / np.outer(d, d)  # scaled to unit diagonal: the condition number is that of the geometry
+    if not np.linalg.cond(q) < 1e10:
+        raise ConfigError(f"multi-position budget: the static headings {np.degrees(psi).round(3).tolist()} deg do not "
+                          "separate the horizontal gyro bias from the heading (Eq. 5); rotate between them",
+                          key="manoeuvre")
+    return float(gyro_arw_rpss * math.sqrt(np.linalg.inv(q)[0, 0]) / d[0])
+
+
+def rotation_scale_factor_heading_sigma_rad(gyro_scale_factor: ArrayLike, rotation_rad: ArrayLike):
+    """Heading one-sigma a gyro scale factor error leaves in a two-position alignment (not a rule
+    of the paper, whose Eq. 1 has the scale factor but whose Eq. 17 leaves it out), rad.
+
+    The rotation of ``Theta`` between the positions is measured as ``(1 + s) Theta``: the
+    heading of the second position is off by ``s Theta`` from the first.  The two-position
+    estimate (:func:`multi_position_arw_heading_sigma_rad`) holds the mean of the two, so the
+    final heading is off by half the jump: ``|s Theta| / 2``.  50 ppm over 180 deg: 78.5 urad =
+    0.0045 deg."""
+    return _f(np.abs(np.asarray(gyro_scale_factor, dtype=float) * np.asarray(rotation_rad, dtype=float)) / 2.0)
+
+
+def rotation_misalignment_tilt_sigma_rad(gyro_misalignment_rad: ArrayLike, rotation_rad: ArrayLike):
+    """Roll/pitch one-sigma a gyro misalignment leaves in a two-position alignment (not a rule of
+    the paper: its Eq. 1 has no misalignment), rad.
+
+    A misalignment ``m`` of a horizontal gyro to the rotation axis leaks ``m`` of the rotation
+    rate into it; the leak turns with the body, so over a rotation ``Theta`` the tilt error
+    integrates to the chord ``2 m sin(Theta / 2)`` (per horizontal axis, for independent
+    misalignments of sigma ``m``).  As for the scale factor, the two positions see the tilt before
+    and after it and the estimate splits it: ``m |sin(Theta / 2)|``.  0.05 mrad, 180 deg: 0.05 mrad
+    = 0.0029 deg, 10 times Eq. 6 for a navigation-grade accelerometer."""
+    return _f(np.abs(np.asarray(gyro_misalignment_rad, dtype=float) * np.sin(0.5 * np.asarray(rotation_rad, float))))
+
+
 def eq18_transport_rate_east_rps(north_speed_mps: ArrayLike, lat_rad: ArrayLike, h_m: ArrayLike = 0.0):
     """Eq. 18: East component of the rotation a North speed creates, ``-v_N / (R_N + h)``
     (rad/s): the transport rate is ``+v_N/(R_N+h)`` about West (NWU).  The paper uses a

@@ -39,7 +39,12 @@ fixed biases are projected with ``heading_rad``):
 * ``inertial-frame``, ``static-fine``: the gyrocompass rows plus the North accel
   bias derivative (Eq. 31; a zero-velocity filter sees the same gravity motion);
 * ``multi-position``: instabilities instead of repeatabilities (Eq. 17, Eq. 6, and
-  Eq. 36 with the instability); fixed biases are estimated by the rotation (no row);
+  Eq. 36 with the instability); fixed biases are estimated by the rotation (no row).
+  With the planned ``static_periods`` the ARW row is Eq. 39 per position solved by least
+  squares (:func:`~alignlab.estimator.budget.multi_position_arw_heading_sigma_rad`; equal
+  weights on 0/180 deg, worse than Eq. 40 over the window when the positions differ in
+  length), and with ``rotation_rad`` the gyro scale factor (heading, ``s Theta / 2``) and
+  misalignment (roll/pitch, ``m sin(Theta / 2)``) rows that the rotation adds (not in the paper);
 * ``magnetometer``: bias (Eq. 41) and disturbances (Eq. 42) plus the ``level`` rows;
 * ``dual-antenna``: Eq. 44 plus the ``level`` rows;
 * ``gnss-inmotion``: the lateral-channel covariance analysis of
@@ -153,6 +158,13 @@ class BudgetInputs:
     inclination_rad: float | None = None
     declination_error_rad: float = 0.0
     declination_sigma_rad: float | None = None
+    #: multi-position extensions: the planned static positions ((duration_s, heading_rad), ...;
+    #: empty: Eq. 40 over duration_s), the total |rotation| between them (rad), and the gyro scale
+    #: factor and misalignment one-sigma (dimensionless, rad) that the rotation turns into errors
+    static_periods: tuple = ()
+    rotation_rad: float = 0.0
+    gyro_scale_factor: float = 0.0
+    gyro_misalignment_rad: float = 0.0
 
 
 def _displacement_row(inp: BudgetInputs, nhc: bool) -> dict:
@@ -217,6 +229,14 @@ def _check(inp: BudgetInputs) -> None:
         v = getattr(inp, name)
         if not (isinstance(v, int | float) and v >= 0 and math.isfinite(v)):
             raise ConfigError(f"{name} must be a finite number >= 0, got {v!r}", key=name)
+    for name in ("rotation_rad", "gyro_scale_factor", "gyro_misalignment_rad"):
+        v = getattr(inp, name)
+        if not (isinstance(v, int | float) and v >= 0 and math.isfinite(v)):
+            raise ConfigError(f"{name} must be a finite number >= 0, got {v!r}", key=name)
+    for p in inp.static_periods:
+        if len(p) != 2 or not all(isinstance(x, int | float) and math.isfinite(x) for x in p) or not p[0] > 0:
+            raise ConfigError(f"static_periods: each entry is (duration_s > 0, heading_rad), got {p!r}",
+                              key="static_periods")
     for name in ("gnss_horizontal_sigma_m", "dual_antenna_baseline_m", "dual_antenna_relative_sigma_m",
                  "magnetometer_bias_nt", "magnetic_disturbance_nt", "horizontal_field_nt", "odometer_noise_mps"):
         v = getattr(inp, name)
@@ -283,8 +303,16 @@ def _earth_rate_rows(inp: BudgetInputs, multi: bool) -> list[dict]:
         rows.append(_row("West accelerometer bias repeatability", "Eq. 36", "sigma",
                          heading=abs(B.eq35_heading_error_from_west_accel_bias_rad(
                              inp.accel_bias_repeatability_mps2, L, h))))
-    rows.append(_row("gyro ARW averaged over the window", "Eq. 40", "sigma",
-                     heading=B.eq39_heading_sigma_from_arw_rad(inp.gyro_arw_rpss, inp.duration_s, L)))
+    if multi and len(inp.static_periods) >= 2:
+        T, hd = zip(*inp.static_periods, strict=True)
+        rows.append(_row("gyro ARW averaged over each static position", "Eq. 39", "sigma",
+                         heading=B.multi_position_arw_heading_sigma_rad(inp.gyro_arw_rpss, T, hd, L)))
+    else:
+        rows.append(_row("gyro ARW averaged over the window", "Eq. 40", "sigma",
+                         heading=B.eq39_heading_sigma_from_arw_rad(inp.gyro_arw_rpss, inp.duration_s, L)))
+    if multi and inp.gyro_scale_factor > 0 and inp.rotation_rad > 0:
+        rows.append(_row("gyro scale factor over the rotation", "not in paper", "sigma",
+                         heading=B.rotation_scale_factor_heading_sigma_rad(inp.gyro_scale_factor, inp.rotation_rad)))
     return rows
 
 
@@ -346,6 +374,9 @@ def _rows(inp: BudgetInputs) -> tuple[list[dict], list[str]]:
         notes.append("multi-position: fixed (constant) biases are estimated by the rotation and give no row")
         rows = _earth_rate_rows(inp, multi=True)
         lv = _level_rows(inp)[1:]  # Eq. 4 and VRW; Eq. 6 replaces Eq. 3
+        if inp.gyro_misalignment_rad > 0 and inp.rotation_rad > 0:
+            t = B.rotation_misalignment_tilt_sigma_rad(inp.gyro_misalignment_rad, inp.rotation_rad)
+            lv.append(_row("gyro misalignment over the rotation", "not in paper", "sigma", roll=t, pitch=t))
         return rows + _instability_level_rows(inp) + lv, notes
     if m == "magnetometer":
         bh = _need(inp, "horizontal_field_nt", "magnetometer.horizontal_field_nt")

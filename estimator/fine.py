@@ -724,9 +724,21 @@ class StaticFine(_FineStrategy):
 class MultiPosition(StaticFine):
     """``multi-position``: static periods at different headings separated by in-place rotations
     (``rotate`` manoeuvres); the filter's bias states separate the East gyro bias from the heading
-    (Eq. 5, Eq. 17), so the heading follows the bias instability rather than the repeatability."""
+    (Eq. 5, Eq. 17), so the heading follows the bias instability rather than the repeatability.
+
+    The first position's samples are not lost to the coarse stage: they are kept while the
+    vehicle is still, and once the gyrocompass gives the start heading the filter starts at the
+    first of them and replays them (ZUPT and ZARU windows included).  With equal weights on the
+    two positions (the constant bias cancels only so), the ARW term is
+    ``ARW sqrt(1/T1 + 1/T2) / (2 Omega cos L)`` (Eq. 39 per position): dropping the ``coarse_s``
+    (30 s) of a 100 s first hold raised it by 13 % (paper scenario, 280 s first hold: 3 %).
+    The start prior is still the inflated coarse sigma, so counting the replayed samples twice
+    weighs 1/25 of them (``PRIOR_INFLATION``).
+    """
 
     name = "multi-position"
+    #: s of stillness (no motion, no refused update) before a static window is used (:meth:`_apply_zupt`)
+    SETTLE_S = 3.0
 
     @classmethod
     def check(cls, ctx: AlignmentContext) -> None:
@@ -735,6 +747,109 @@ class MultiPosition(StaticFine):
             raise ConfigError("strategy.method = 'multi-position' needs a rotate manoeuvre between static "
                               "periods, e.g. [[manoeuvre]] rotate = { by_deg = 180 }; the scenario has "
                               f"{', '.join(ctx.manoeuvres) or 'no manoeuvres'}", key="manoeuvre")
+
+    def __init__(self, ctx: AlignmentContext) -> None:
+        super().__init__(ctx)
+        #: still blocks of the coarse stage, (t, dtheta, dv, aids, windows), to replay through the filter;
+        #: None once the vehicle moved before the filter started (nothing to replay then)
+        self._replay: list[tuple] | None = []
+        self._last_motion_t = -math.inf
+        self._motion_t: list[float] = []
+        #: heading (rad) at the last accepted static update, and whether the vehicle moved since
+        self._static_heading: float | None = None
+        self._rotated = False
+
+    def _coarse_stage(self, t, a, u, aids, windows) -> None:
+        if self._replay is not None:
+            moving_now = any(not w.static or _aids_say_moving(w, aids) for w in windows)
+            if self._coarse is None or self._moved or moving_now:
+                self._replay = None
+            else:
+                self._replay.append((t, a, u, aids, windows))
+        super()._coarse_stage(t, a, u, aids, windows)
+        if self.filter is not None and self._replay:
+            blocks, self._replay = self._replay, None
+            for blk in blocks:
+                self._fine_stage(*blk)
+
+    def _lev_t_end(self) -> float:
+        """Filter start time: just before the first kept still sample (replayed), else the block end."""
+        if self._replay and self._heading_source == "gyrocompass":
+            return float(self._replay[0][0][0]) - 1.0 / self.ctx.imu_rate_hz
+        return super()._lev_t_end()
+
+    def _fine_stage(self, t, a, u, aids, windows) -> None:
+        # end times of the moving windows: this block's, and the latest of the blocks before
+        # (a block can be all motion and have no still window to see it)
+        self._motion_t = [max(self._motion_t, default=-math.inf)] + [w.t_s for w in windows if not w.static]
+        super()._fine_stage(t, a, u, aids, windows)
+
+    def _heading_rad(self) -> float:
+        return float(dcm_to_euler(self.filter.sd._C)[2])  # noqa: SLF001
+
+    def _rotation_consider(self) -> None:
+        """Add to the attitude covariance the error that the unmodelled gyro scale factor and
+        misalignment leave after a rotation of ``Theta`` since the last static update, when
+        ``strategy.gyro_scale_factor_ppm`` is given (``k``, ppm = urad per rad, standing for both;
+        a navigation-grade IMU has 50 ppm and 0.05 mrad): one sigma ``k Theta`` per axis.  About Up
+        it is the scale factor, ``s Theta`` (not when the filter estimates it,
+        ``estimate_scale_factors``); about North and West the misalignment of the horizontal gyros
+        to the rotation axis (Eq. 1 leaves it out), whose leak rotates with the body and integrates
+        to ``2 m sin(Theta / 2)`` (the chord), bounded by ``k Theta``.  Without it a 0.05 mrad
+        misalignment left the filter with a 0.1 mrad tilt it thought known to 0.01 mrad: after
+        the rotate of the paper scenario its zero-velocity updates were refused for good in 2 of
+        150 draws (heading errors 0.26 and 0.31 deg).  Without ``gyro_scale_factor_ppm`` the
+        filter is left as it is (an IMU without those errors, e.g. ``car-multi-position``)."""
+        f = self.filter
+        ppm = self.ctx.options.get("gyro_scale_factor_ppm")
+        theta = abs(_wrap(self._heading_rad() - self._static_heading))
+        self._static_heading = self._heading_rad()
+        if ppm is None:
+            return
+        var = (float(ppm) * 1e-6 * theta) ** 2
+        f.flush()
+        a = f.layout["att"]
+        add = np.array([var, var, 0.0 if "sg" in f.layout else var])
+        f.P[a, a] += np.diag(add)
+
+    def _apply_zupt(self, te, w: Window, aids) -> None:
+        """Zero-velocity and zero-rate updates only once the vehicle has settled: no motion
+        (a moving window, a filter speed above 0.5 m/s, an aid that sees motion, a zero-rate
+        update refused by the gate) within :attr:`SETTLE_S` before the window.  The first still
+        window after a motion first adds the rotation's unmodelled errors (:meth:`_rotation_consider`).
+
+        After a rotate the car creeps into its final heading and its body bounces on the
+        springs when the brakes lock; the static test's floors (made for an idling engine)
+        pass both.  The gate refuses most of those windows but not all: in the paper
+        scenario the windows at 296.0 s (creep, 6e-4 rad/s about Up) and 310.0-311.5 s
+        (bounce, 2e-5 to 2e-4 rad/s about the horizontal axes, 20 to 200 times the zero-rate
+        noise) were used, and their real rotation went into the gyro bias and the heading
+        (Eq. 13: a horizontal rate error over Omega cos L).
+        """
+        f = self.filter
+        if self._static_heading is None:
+            self._static_heading = self._heading_rad()
+        moved = [x for x in self._motion_t if x <= w.t_start_s + 1e-9]
+        if moved and max(moved) > self._last_motion_t:
+            self._last_motion_t = max(moved)
+            self._rotated = True
+        if np.linalg.norm(f.sd._state[4:7]) > 0.5 or _aids_say_moving(w, aids):  # noqa: SLF001
+            self._last_motion_t = te
+            self._rotated = True
+            return
+        if self._rotated:
+            self._rotation_consider()
+            self._rotated = False
+        if w.t_start_s < self._last_motion_t + self.SETTLE_S - 1e-9:
+            return
+        n_rej = len(f.rejections)
+        super()._apply_zupt(te, w, aids)
+        # a zero-rate update refused on its own (finite NIS) is a body rotation; a refused velocity
+        # update is not (after a rotate it can be the filter's own velocity error, which would lock out)
+        if any(r.kind == "zaru" and math.isfinite(r.nis) for r in f.rejections[n_rej:]):
+            self._last_motion_t = te
+        elif len(f.rejections) == n_rej:
+            self._static_heading = self._heading_rad()
 
 
 @register

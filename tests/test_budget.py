@@ -448,3 +448,65 @@ def test_bad_inputs_raise_config_error():
         contributions(_nav_inputs("gyrocompass", lat_rad=89.5 * DEG_TO_RAD))
     with pytest.raises(ConfigError, match="gyro_arw_rpss"):
         contributions(_nav_inputs("gyrocompass", gyro_arw_rpss=-1.0))
+
+
+# ------------------------------------------------------------------ multi-position: rotation and positions
+
+
+def test_multi_position_arw_by_position():
+    """Eq. 39 per static position, least squares over (dH, b_F, b_L).  0/180 deg, 280 s and 320 s,
+    0.002 deg/sqrt(h) = 5.8177642e-7 rad/sqrt(s):
+    ARW sqrt(1/280 + 1/320) / (2 Omega cos 45) = 5.8177642e-7 * 0.0818317 / 1.0312608e-4
+    = 4.616462e-4 rad = 0.0264504 deg (Eq. 40 over 600 s: 0.0263915 deg)."""
+    arw = 0.002 * DPSH_TO_RPSS
+    s = B.multi_position_arw_heading_sigma_rad(arw, [280.0, 320.0], [0.0, math.pi], L45)
+    assert abs(s * RAD_TO_DEG - 0.0264504) < 2e-7
+    assert abs(B.eq39_heading_sigma_from_arw_rad(arw, 600.0, L45) * RAD_TO_DEG - 0.0263915) < 2e-7
+    # equal weights are forced: 100 s and 300 s do sqrt(1/100 + 1/300) / 2 / sqrt(1/400) = 2/sqrt(3) worse
+    s13 = B.multi_position_arw_heading_sigma_rad(arw, [100.0, 300.0], [0.0, math.pi], L45)
+    assert abs(s13 / B.eq39_heading_sigma_from_arw_rad(arw, 400.0, L45) - 2.0 / math.sqrt(3.0)) < 1e-9
+    # four equal positions 90 deg apart: the total static time, as Eq. 40
+    s4 = B.multi_position_arw_heading_sigma_rad(arw, [100.0] * 4, np.radians([0, 90, 180, 270]), L45)
+    assert abs(s4 / B.eq39_heading_sigma_from_arw_rad(arw, 400.0, L45) - 1.0) < 1e-9
+    # one heading (or two equal ones) cannot separate the bias from the heading (Eq. 5)
+    for T, h in (([100.0, 100.0], [0.0, 0.0]), ([100.0], [0.0]), ([100.0, 0.0], [0.0, math.pi])):
+        with pytest.raises(ConfigError, match="multi-position budget"):
+            B.multi_position_arw_heading_sigma_rad(arw, T, h, L45)
+
+
+def test_rotation_scale_factor_and_misalignment_rows():
+    # 50 ppm over 180 deg: the second position's heading is off by s pi = 157.08 urad, the estimate keeps half:
+    # 7.853982e-5 rad = 0.0045 deg
+    assert abs(B.rotation_scale_factor_heading_sigma_rad(50e-6, math.pi) * RAD_TO_DEG - 0.0045) < 1e-12
+    assert B.rotation_scale_factor_heading_sigma_rad(-50e-6, -math.pi) == B.rotation_scale_factor_heading_sigma_rad(
+        50e-6, math.pi)
+    # 0.05 mrad: chord 2 m sin(90 deg) = 0.1 mrad, half of it 0.05 mrad = 2.864789e-3 deg; over 90 deg
+    # m sin(45 deg) = 3.535534e-5 rad = 2.025712e-3 deg; a full turn leaves nothing (the leak integrates to 0)
+    assert abs(B.rotation_misalignment_tilt_sigma_rad(0.05e-3, math.pi) * RAD_TO_DEG - 2.864789e-3) < 1e-9
+    assert abs(B.rotation_misalignment_tilt_sigma_rad(0.05e-3, 0.5 * math.pi) * RAD_TO_DEG - 2.025712e-3) < 1e-9
+    assert B.rotation_misalignment_tilt_sigma_rad(0.05e-3, 2 * math.pi) < 1e-15
+
+
+def test_multi_position_budget_with_positions_and_rotation():
+    """Paper scenario figures: 280 s at heading 0, 320 s at 180 deg, 50 ppm, 0.05 mrad."""
+    base = _nav_inputs("multi-position", duration_s=600.0, heading_rad=0.0)
+    plain = _by_eq(contributions(base))
+    assert "Eq. 39" not in plain and "Eq. 40" in plain and "not in paper" not in plain
+    inp = _nav_inputs("multi-position", duration_s=600.0, heading_rad=0.0,
+                      static_periods=((280.0, 0.0), (320.0, math.pi)), rotation_rad=math.pi,
+                      gyro_scale_factor=50e-6, gyro_misalignment_rad=0.05e-3)
+    b = contributions(inp)
+    rows = {r["source"]: r for r in b["contributions"]}
+    assert "gyro ARW averaged over the window" not in rows
+    assert abs(rows["gyro ARW averaged over each static position"]["heading_deg"] - 0.0264504) < 2e-7
+    assert abs(rows["gyro scale factor over the rotation"]["heading_deg"] - 0.0045) < 1e-12
+    assert rows["gyro misalignment over the rotation"]["heading_deg"] is None
+    assert abs(rows["gyro misalignment over the rotation"]["roll_deg"] - 2.864789e-3) < 1e-9
+    # total heading: sqrt(0.0107743^2 + 2.864925e-4^2 + 0.0264504^2 + 0.0045^2) = 0.0289144 deg
+    assert abs(b["total"]["heading_deg"] - 0.0289144) < 2e-7
+    # roll: sqrt(Eq. 6 2.864925e-4^2 + 2.864789e-3^2 + VRW over 600 s 2.339e-5^2) = 2.879174e-3 deg
+    assert abs(b["total"]["roll_deg"] - 2.879174e-3) < 2e-9
+    with pytest.raises(ConfigError, match="static_periods"):
+        contributions(_nav_inputs("multi-position", static_periods=((0.0, 0.0), (100.0, math.pi))))
+    with pytest.raises(ConfigError, match="rotation_rad"):
+        contributions(_nav_inputs("multi-position", rotation_rad=-1.0))

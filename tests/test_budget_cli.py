@@ -162,3 +162,17 @@ def test_magnetometer_tilt_and_declination_rows(tmp_path):
             rows2 = {r["source"]: r for r in scenario_budget(sc2)["contributions"]}
             assert rows2["declination of the INS's model vs the field"]["heading_deg"] == pytest.approx(-2.0)
     assert err[2.0] - err[0.0] == pytest.approx(-2.0, abs=0.1)
+
+
+def test_multi_position_plan_static_periods_and_rotation_hand():
+    """hold 100 s, rotate 180 deg, hold 110 s in a 240 s window: two positions, 0 and 180 deg (the
+    rotate ends half-way plus half-way round, not 270 deg), the last hold runs to the window end."""
+    from alignlab.envs.budget_cli import rotation_rad, static_periods
+
+    plan = parse_manoeuvres([{"hold_s": 100}, {"rotate": {"by_deg": 180.0}}, {"hold_s": 110}])
+    p = static_periods(plan, 240.0, heading_deg=0.0)
+    assert len(p) == 2
+    assert p[0] == pytest.approx((100.0, 0.0))
+    assert p[1][1] == pytest.approx(math.pi)
+    assert p[1][0] > 100.0 and 100.0 + p[1][0] < 240.0  # the window end minus the rotate's time
+    assert rotation_rad(plan, 240.0) == pytest.approx(math.pi)

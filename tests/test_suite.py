@@ -4,6 +4,8 @@ unreachable)."""
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import subprocess
 import sys
@@ -43,8 +45,13 @@ def test_paper_suite_passes(tmp_path, capsys):
     # Eq. 35: a West bias makes the heading read LOW; Eq. 21 / 30: North speed and North bias drift read HIGH
     assert float(_props(cases["paper-west-accel-bias"])["simulated_heading_error_deg"]) < 0
     assert float(_props(cases["paper-north-speed"])["simulated_heading_error_deg"]) > 0
-    # multi-position removes the fixed 0.15 deg gyrocompass bias error: what is left is the instability row
-    assert abs(float(_props(cases["paper-east-gyro-bias-instability"])["simulated_heading_error_deg"])) < 0.0855
+    # multi-position removes the fixed 0.15 deg gyrocompass bias error: what is left is the instability row,
+    # a one-sigma value: the heading RMS over 150 draws within 15 % of the budget's total (Monte Carlo expect)
+    p = _props(cases["paper-east-gyro-bias-instability"])
+    assert set(p) == {"predicted_heading_deg", "simulated_heading_error_deg", "threshold"}  # JUnit format unchanged
+    pred, rms = float(p["predicted_heading_deg"]), float(p["simulated_heading_error_deg"])
+    assert 0.02 < pred < 0.04 and abs(rms - pred) <= 0.15 * pred, (pred, rms)
+    assert "RMS/150 rel 15%" in p["threshold"] and "Monte Carlo 150 runs: heading RMS" in out
 
 
 def _short(name: str, **kw) -> dict:
@@ -116,3 +123,130 @@ def test_unreachable_ray_address_bounded(write_scenario, capsys):
     assert time.perf_counter() - t0 < 15.0
     assert "127.0.0.1:1" in err and "cannot reach a Ray cluster" in err
     assert not Path("127.0.0.1:1").exists()
+
+
+# --------------------------------------------------------------------------- Monte Carlo [expect]
+
+
+def _mc(name: str = "mc-gyrocompass", **expect) -> dict:
+    """A parked car gyrocompassing 10 s (navigation grade): the budget's heading is random rows only
+    (Eq. 16 repeatability, Eq. 40 ARW: 0.2114 deg one sigma)."""
+    return _short(name, expect={"runs": 200, "budget_rel_tol": 0.15, **expect})
+
+
+def _suite_json(argv: list[str], capsys) -> tuple[int, dict]:
+    code = main(["suite", *argv, "--json"])
+    out = capsys.readouterr().out
+    return code, json.loads(out)
+
+
+def test_monte_carlo_expect_passes_and_fails_when_the_budget_is_off(write_scenario, capsys, monkeypatch, tmp_path):
+    p = write_scenario(_mc(), "mc.toml")
+    code, d = _suite_json([str(p)], capsys)
+    c = d["cases"][0]
+    assert code == 0 and c["status"] == "pass", c
+    h = c["monte_carlo"]["angles"]["heading"]
+    assert c["monte_carlo"]["runs"] == 200 and abs(h["predicted_deg"] - 0.21143) < 1e-4
+    assert abs(h["rms_deg"] - h["predicted_deg"]) <= 0.15 * h["predicted_deg"]
+    assert h["rms_sigma_deg"] == pytest.approx(h["rms_deg"] / math.sqrt(400.0))
+    assert c["simulated_heading_error_deg"] == h["rms_deg"]
+    # the table: RMS marked r, the sampling uncertainty on its own line; JUnit keeps its three properties
+    junit = tmp_path / "mc.xml"
+    assert main(["suite", str(p), "--junit", str(junit)]) == 0
+    out = capsys.readouterr().out
+    assert f"r{h['rms_deg']:.4f}" in out and "Monte Carlo 200 runs: heading RMS" in out and "1/sqrt(2N)" in out
+    props = _props(next(ET.parse(junit).getroot().iter("testcase")))
+    assert set(props) == {"predicted_heading_deg", "simulated_heading_error_deg", "threshold"}
+    assert float(props["simulated_heading_error_deg"]) == pytest.approx(h["rms_deg"])
+    # a budget 30 % too high or too low fails (the simulated RMS is within 3 % of the true budget)
+    from alignlab.envs import budget_cli
+
+    orig = budget_cli.scenario_budget
+    for k in (1.3, 0.7):
+        def off(sc, method=None, k=k):
+            b = orig(sc, method)
+            b["total"] = {a: None if v is None else k * v for a, v in b["total"].items()}
+            return b
+
+        monkeypatch.setattr(budget_cli, "scenario_budget", off)
+        code, d = _suite_json([str(p)], capsys)
+        c = d["cases"][0]
+        assert code == 1 and c["status"] == "fail", (k, c)
+        assert "heading RMS over 200 runs" in c["failures"][0] and "expect.budget_rel_tol = 15%" in c["failures"][0]
+    monkeypatch.setattr(budget_cli, "scenario_budget", orig)
+    # roll and pitch are checked when asked for: the level rows miss the accelerometer misalignment (its
+    # 0.05 mrad reads g as a bias), so the navigation-grade roll RMS is 1.3 times Eq. 3 and fails at 15 %
+    q = write_scenario(_mc("mc-angles", rms_angles=["heading", "roll"]), "mca.toml")
+    code, d = _suite_json([str(q)], capsys)
+    c = d["cases"][0]
+    assert code == 1 and set(c["monte_carlo"]["angles"]) == {"heading", "roll"}
+    assert len(c["failures"]) == 1 and c["failures"][0].startswith("roll RMS over 200 runs")
+
+
+def test_monte_carlo_expect_is_deterministic(write_scenario, capsys):
+    """Same seeds, same bytes: one process or two, and twice over."""
+    p = write_scenario(_mc(runs=40, budget_rel_tol=0.5), "mc.toml")
+    outs = []
+    for jobs in ("1", "2", "2"):
+        code, d = _suite_json([str(p), "--jobs", jobs], capsys)
+        assert code == 0
+        for c in d["cases"]:
+            c.pop("wall_s")
+        outs.append(json.dumps(d, sort_keys=True))
+    assert outs[0] == outs[1] == outs[2]
+
+
+def test_monte_carlo_expect_bad_input(write_scenario, capsys):
+    """runs < 2, not an integer, or without budget_rel_tol: exit 2, one line naming the file and the key."""
+    good = write_scenario(_short("good", expect={"heading_error_deg_max": 1.0}), "good.toml")
+    for i, (expect, key) in enumerate([({"runs": 1, "budget_rel_tol": 0.15}, "expect.runs"),
+                                       ({"runs": 2.5, "budget_rel_tol": 0.15}, "expect.runs"),
+                                       ({"runs": 100.0, "budget_rel_tol": 0.15}, "expect.runs"),
+                                       ({"runs": "100", "budget_rel_tol": 0.15}, "expect.runs"),
+                                       ({"runs": True, "budget_rel_tol": 0.15}, "expect.runs"),
+                                       ({"runs": 100}, "expect.runs"),
+                                       ({"rms_angles": ["roll"]}, "expect.rms_angles"),
+                                       ({"runs": 10, "budget_rel_tol": 0.5, "rms_angles": ["yaw"]},
+                                        "expect.rms_angles")]):
+        bad = write_scenario(_short(f"bad{i}", expect=expect), f"bad{i}.toml")
+        t0 = time.perf_counter()
+        assert main(["suite", str(good), str(bad)]) == 2, expect
+        err = capsys.readouterr().err
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and str(bad) in lines[0] and key in lines[0] and "nothing was run" in lines[0], err
+        assert time.perf_counter() - t0 < 5.0
+    err_runs = main(["suite", str(write_scenario(_short("b", expect={"runs": 1, "budget_rel_tol": 0.1}), "b.toml"))])
+    assert err_runs == 2 and "must be an integer >= 2" in capsys.readouterr().err
+
+
+def test_monte_carlo_keys_are_not_single_run_checks(write_scenario, capsys):
+    """``alignlab run`` (one draw) checks the ``*_max`` keys only; the RMS check is the suite's."""
+    p = write_scenario(_mc(heading_error_deg_max=5.0), "mc.toml")
+    assert main(["run", str(p), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["expect"] == {"passed": True, "failures": []}
+    q = write_scenario(_mc(heading_error_deg_max=1e-6), "tight.toml")
+    assert main(["run", str(q)]) == 1
+    assert "expect.heading_error_deg_max" in capsys.readouterr().out
+    code, d = _suite_json([str(q)], capsys)  # run 0's limit still fails the suite case, next to the RMS check
+    assert code == 1 and any("heading_error_deg_max" in f for f in d["cases"][0]["failures"])
+
+
+def test_monte_carlo_check_by_hand():
+    from alignlab.envs.scenario import validate_scenario
+    from alignlab.envs.suite import monte_carlo_check
+
+    sc = validate_scenario(_mc(runs=4, budget_rel_tol=0.1, rms_angles=["heading", "pitch"]))
+    finals = [{"heading_error_deg": h, "pitch_error_deg": 0.5 * h} for h in (0.3, -0.1, 0.1, -0.3)]
+    # RMS = sqrt((0.09 + 0.01 + 0.01 + 0.09) / 4) = sqrt(0.05) = 0.2236068; pitch 0.1118034
+    out, fails = monte_carlo_check(sc, finals, {"heading_deg": 0.21, "pitch_deg": 0.1, "roll_deg": None})
+    assert abs(out["angles"]["heading"]["rms_deg"] - 0.2236068) < 1e-7
+    assert abs(out["angles"]["heading"]["rms_sigma_deg"] - 0.2236068 / math.sqrt(8.0)) < 1e-7
+    assert abs(out["angles"]["heading"]["diff_rel"] - (0.2236068 / 0.21 - 1.0)) < 1e-6  # +6.5 %: passes
+    assert abs(out["angles"]["pitch"]["mean_deg"]) < 1e-12
+    assert len(fails) == 1 and fails[0].startswith("pitch RMS over 4 runs 0.1118") and "+11.8%" in fails[0]
+    _, fails = monte_carlo_check(sc, finals, {"heading_deg": 0.2236068 / 1.1 - 1e-6, "pitch_deg": 0.1118034})
+    assert len(fails) == 1 and "heading RMS" in fails[0]  # just over 10 %
+    _, fails = monte_carlo_check(sc, finals[:3] + [{"heading_error_deg": None, "pitch_error_deg": 0.0}],
+                                 {"heading_deg": 0.2, "pitch_deg": None})
+    assert "not available" in fails[0] and "predicts no pitch" in fails[1]
