@@ -232,10 +232,22 @@ def cmd_rerun(args) -> int:
 
 
 def _expect_block(sc, res) -> dict:
+    """``[expect]`` on run 0; with ``expect.runs`` and a Monte Carlo (``--runs N``, N >= 2), also the
+    RMS over the N draws against the budget (the check ``alignlab suite`` makes, envs/suite.py)."""
     if sc.expect is None:
         return {}
     fails = check_expectations(sc, res["final"])
-    return {"expect": {"passed": not fails, "failures": fails}}
+    out: dict = {"passed": not fails, "failures": fails}
+    if sc.expect.runs is not None and len(res.get("runs") or ()) >= 2:
+        from .budget_cli import scenario_budget
+        from .suite import monte_carlo_check
+
+        summary, mc_fails = monte_carlo_check(sc, res["runs"], scenario_budget(sc)["total"])
+        if summary["runs"] != sc.expect.runs:
+            summary["note"] = f"{summary['runs']} runs given by --runs; the scenario asks for {sc.expect.runs}"
+        fails += mc_fails
+        out.update(passed=not fails, failures=fails, monte_carlo=summary)
+    return {"expect": out}
 
 
 def cmd_bench(args) -> int:

@@ -183,6 +183,21 @@ def test_monte_carlo_expect_passes_and_fails_when_the_budget_is_off(write_scenar
     assert len(c["failures"]) == 1 and c["failures"][0].startswith("roll RMS over 200 runs")
 
 
+def test_run_with_runs_applies_the_monte_carlo_expect(write_scenario, capsys):
+    """``alignlab run --runs N`` makes the same RMS check as the suite, on its N draws (noted when N
+    is not the scenario's), and fails (exit 1) when the tolerance is tighter than the draws allow."""
+    p = write_scenario(_mc(runs=200, budget_rel_tol=0.5), "mc.toml")
+    assert main(["run", str(p), "--runs", "40", "--jobs", "2", "--json"]) == 0
+    e = json.loads(capsys.readouterr().out)["expect"]
+    assert e["passed"] and e["monte_carlo"]["runs"] == 40 and "the scenario asks for 200" in e["monte_carlo"]["note"]
+    h = e["monte_carlo"]["angles"]["heading"]
+    assert abs(h["rms_deg"] - h["predicted_deg"]) <= 0.5 * h["predicted_deg"]
+    q = write_scenario(_mc(runs=40, budget_rel_tol=abs(h["diff_rel"]) / 2 + 1e-6), "tight.toml")
+    assert main(["run", str(q), "--runs", "40", "--jobs", "2", "--json"]) == 1
+    e = json.loads(capsys.readouterr().out)["expect"]
+    assert not e["passed"] and "heading RMS over 40 runs" in e["failures"][0]
+
+
 def test_monte_carlo_expect_is_deterministic(write_scenario, capsys):
     """Same seeds, same bytes: one process or two, and twice over."""
     p = write_scenario(_mc(runs=40, budget_rel_tol=0.5), "mc.toml")
