@@ -222,7 +222,8 @@ def budget_inputs(sc, method: str | None = None, duration_s: float | None = None
     plan = sc.manoeuvres if manoeuvres is None else manoeuvres
     kw.update(static_periods=static_periods(plan, T, sc.vehicle.heading_deg),
               rotation_rad=rotation_rad(plan, T, sc.vehicle.heading_deg),
-              gyro_scale_factor=float(g.scale_factor), gyro_misalignment_rad=float(g.misalignment_rad))
+              gyro_scale_factor=float(g.scale_factor), gyro_misalignment_rad=float(g.misalignment_rad),
+              accel_misalignment_rad=float(a.misalignment_rad))
     kw.update(speed_profile=ms.speed_profile,
               initial_heading_sigma_rad=math.radians(st.initial_heading_sigma_deg or 2.0),
               zupt_sigma_mps=st.zupt_sigma_mps if st.zupt else None, zupt_rate_hz=1.0 / st.static_window_s,

@@ -165,6 +165,9 @@ class BudgetInputs:
     rotation_rad: float = 0.0
     gyro_scale_factor: float = 0.0
     gyro_misalignment_rad: float = 0.0
+    #: accelerometer misalignment one-sigma (rad): a horizontal axis tilted m towards the vertical
+    #: reads m g, a bias of the same effect on the levelling (docs/paper_discrepancies.md row 22)
+    accel_misalignment_rad: float = 0.0
 
 
 def _displacement_row(inp: BudgetInputs, nhc: bool) -> dict:
@@ -264,6 +267,9 @@ def _level_rows(inp: BudgetInputs) -> list[dict]:
     else:
         s = B.eq3_tilt_error_from_accel_bias_rad(inp.accel_bias_repeatability_mps2, L, h)
         rows = [_row("accelerometer bias repeatability", "Eq. 3", "sigma", roll=s, pitch=s)]
+    if inp.accel_misalignment_rad > 0:
+        m = inp.accel_misalignment_rad
+        rows.append(_row("accelerometer misalignment (reads m g)", "not in paper", "sigma", roll=m, pitch=m))
     a = B.eq4_tilt_error_from_horizontal_accel_rad(inp.horizontal_accel_mps2, L, h)
     rows.append(_row("horizontal acceleration taken for zero", "Eq. 4", "magnitude", roll=a, pitch=a))
     v = B.tilt_sigma_from_vrw_rad(inp.accel_vrw_mpsps, inp.duration_s, L, h)
@@ -373,7 +379,8 @@ def _rows(inp: BudgetInputs) -> tuple[list[dict], list[str]]:
     if m == "multi-position":
         notes.append("multi-position: fixed (constant) biases are estimated by the rotation and give no row")
         rows = _earth_rate_rows(inp, multi=True)
-        lv = _level_rows(inp)[1:]  # Eq. 4 and VRW; Eq. 6 replaces Eq. 3
+        # Eq. 4 and VRW; Eq. 6 replaces Eq. 3, and the rotation estimates the misalignment's m g with the bias
+        lv = [r for r in _level_rows(inp)[1:] if not r["source"].startswith("accelerometer misalignment")]
         if inp.gyro_misalignment_rad > 0 and inp.rotation_rad > 0:
             t = B.rotation_misalignment_tilt_sigma_rad(inp.gyro_misalignment_rad, inp.rotation_rad)
             lv.append(_row("gyro misalignment over the rotation", "not in paper", "sigma", roll=t, pitch=t))

@@ -174,13 +174,17 @@ def test_monte_carlo_expect_passes_and_fails_when_the_budget_is_off(write_scenar
         assert code == 1 and c["status"] == "fail", (k, c)
         assert "heading RMS over 200 runs" in c["failures"][0] and "expect.budget_rel_tol = 15%" in c["failures"][0]
     monkeypatch.setattr(budget_cli, "scenario_budget", orig)
-    # roll and pitch are checked when asked for: the level rows miss the accelerometer misalignment (its
-    # 0.05 mrad reads g as a bias), so the navigation-grade roll RMS is 1.3 times Eq. 3 and fails at 15 %
+    # roll and pitch are checked when asked for: the level rows carry the accelerometer misalignment (its
+    # 0.05 mrad reads g as a bias: sqrt(0.0029^2 + 0.0029^2) = 0.0041 deg, row 22 of the discrepancies);
+    # Eq. 3 alone (0.0029 deg) would leave the navigation-grade roll RMS 1.3 times above and fail at 15 %
     q = write_scenario(_mc("mc-angles", rms_angles=["heading", "roll"]), "mca.toml")
     code, d = _suite_json([str(q)], capsys)
     c = d["cases"][0]
-    assert code == 1 and set(c["monte_carlo"]["angles"]) == {"heading", "roll"}
-    assert len(c["failures"]) == 1 and c["failures"][0].startswith("roll RMS over 200 runs")
+    assert code == 0 and set(c["monte_carlo"]["angles"]) == {"heading", "roll"}, c
+    r = c["monte_carlo"]["angles"]["roll"]
+    assert r["predicted_deg"] == pytest.approx(math.degrees(math.hypot(0.05e-3 * 9.80665 / 9.806198, 0.05e-3)),
+                                               rel=0.02)
+    assert abs(r["diff_rel"]) <= 0.15
 
 
 def test_run_with_runs_applies_the_monte_carlo_expect(write_scenario, capsys):
