@@ -278,6 +278,8 @@ def budget_inputs(sc: Scenario, method: str | None = None, duration_s: float | N
     if "magnetometer" in aid:
         kw["magnetometer_bias_nt"], kw["magnetic_disturbance_nt"], kw["horizontal_field_nt"], mm = \
             _magnetometer_inputs(sc, aid["magnetometer"])
+        draw = aid["magnetometer"].declination_error_sigma_deg
+        kw["declination_draw_sigma_rad"] = mm.declination_sigma_rad if draw is None else math.radians(draw)
         kw.update(inclination_rad=mm.inclination_rad, declination_sigma_rad=mm.declination_sigma_rad,
                   declination_error_rad=math.radians(aid["magnetometer"].model_declination_error_deg)
                   if st.declination_correction else -mm.declination_rad)

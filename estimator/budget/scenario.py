@@ -157,6 +157,8 @@ class BudgetInputs:
     inclination_rad: float | None = None
     declination_error_rad: float = 0.0
     declination_sigma_rad: float | None = None
+    #: one-sigma of the simulated field's per-run declination draw (rad; the WMM sigma by default)
+    declination_draw_sigma_rad: float = 0.0
     #: multi-position extensions: the planned static positions ((duration_s, heading_rad), ...;
     #: empty: Eq. 40 over duration_s), the total |rotation| between them (rad), and the gyro scale
     #: factor and misalignment one-sigma (dimensionless, rad) that the rotation turns into errors
@@ -461,10 +463,14 @@ def _rows(inp: BudgetInputs) -> tuple[list[dict], list[str]]:
         if inp.declination_error_rad:
             rows.append(_row("declination of the INS's model vs the field", "not in paper", "fixed",
                              heading=-inp.declination_error_rad))
+        if inp.declination_draw_sigma_rad > 0.0:
+            rows.append(_row("true declination vs the model (WMM uncertainty, drawn per run)", "not in paper",
+                             "sigma", heading=inp.declination_draw_sigma_rad))
         if inp.declination_sigma_rad is not None:
             notes.append(f"magnetometer: the WMM declination uncertainty here, "
-                         f"{math.degrees(inp.declination_sigma_rad):.2f} deg (1 sigma), applies to a real field; "
-                         "the simulated field is the model unless magnetometer.model_declination_error_deg is set")
+                         f"{math.degrees(inp.declination_sigma_rad):.2f} deg (1 sigma); the simulated field "
+                         f"draws a declination error of {math.degrees(inp.declination_draw_sigma_rad):.2f} deg "
+                         "(1 sigma, magnetometer.declination_error_sigma_deg) per run")
         return rows + level, notes
     if m == "dual-antenna":
         base = _need(inp, "dual_antenna_baseline_m", "dual_antenna.baseline_m")

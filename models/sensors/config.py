@@ -203,8 +203,11 @@ class MagnetometerConfig(_Section):
     with ``S = soft_iron`` (3x3), ``hard_iron_nt`` the vehicle's permanent
     field, ``engine_field_nt`` added while the engine runs, ``bias_nt`` a fixed
     sensor bias plus a per-run draw of one-sigma ``bias_repeatability_nt``,
-    ``noise_nt`` white per sample.  ``model_declination_error_deg`` rotates the
-    true field (clockwise) away from the WMM2025 field the INS knows.
+    ``noise_nt`` white per sample.  The true field is the WMM2025 field the INS
+    knows rotated clockwise by ``model_declination_error_deg`` plus a per-run draw
+    of one-sigma ``declination_error_sigma_deg`` (default: the WMM error model's
+    declination sigma at the site, the crustal and external fields the model does
+    not carry; 0 makes the INS's model the truth).
     ``error_sigma_nt`` is the residual per-axis field error the INS assumes
     (Eq. 41-42 numerator); by default the RMS size of the configured biases.
     """
@@ -218,6 +221,7 @@ class MagnetometerConfig(_Section):
     engine_field_nt: Vec3b = (0.0, 0.0, 0.0)
     anomalies: list[AnomalyConfig] = Field(default_factory=list)
     model_declination_error_deg: float = Field(0.0, ge=-180.0, le=180.0)
+    declination_error_sigma_deg: float | None = Field(None, ge=0.0, le=30.0)
     error_sigma_nt: float | None = Field(None, ge=0.0)
     latency_s: float = Field(0.0, ge=0.0, le=10.0)
 

@@ -19,7 +19,11 @@ Sensor
 ------
 ``m_b = S (C_bn (B_true_n + A_n)) + hard_iron + engine + bias + noise`` (nT), where
 ``B_true_n`` is the WMM field rotated clockwise (seen from above) by
-``model_declination_error_deg`` (0 by default: the INS's model is the truth),
+``model_declination_error_deg`` plus a per-run draw of one-sigma
+``declination_error_sigma_deg`` (by default the WMM error model's declination
+sigma at the site: the true declination differs from the model's by the crustal
+and external fields WMM does not carry, which is exactly what the INS's
+``declination_sigma_rad`` claims; 0 makes the INS's model the truth),
 ``A_n`` the world anomalies at the sensor's position, ``S`` the soft-iron
 matrix.  The engine field is on where the truth extras say ``engine_on``
 (per physics step), else when the vehicle's engine runs (constructor flag).
@@ -174,7 +178,7 @@ class Magnetometer:
     ----------
     cfg : validated :class:`MagnetometerConfig`
     lever_arm_b : (3,) m -- sensor site in the IMU body frame (FLU)
-    rng : this sensor's generator (the bias draw, then the noise)
+    rng : this sensor's generator (the bias draw, the declination error draw, then the noise)
     model : the site's :class:`MagneticModel`
     engine_on : engine state when the truth has no ``engine_on`` extra
     """
@@ -197,7 +201,13 @@ class Magnetometer:
         self.soft_iron = np.asarray(cfg.soft_iron, float)
         self.hard_iron_nt = np.asarray(cfg.hard_iron_nt, float)
         self.engine_field_nt = np.asarray(cfg.engine_field_nt, float)
-        self._R_true = rot_z(-math.radians(cfg.model_declination_error_deg))
+        sig = cfg.declination_error_sigma_deg
+        sig_deg = math.degrees(model.declination_sigma_rad) if sig is None else float(sig)
+        # drawn only when its sigma is positive: a zero sigma leaves the noise stream as it was
+        self.declination_error_deg = cfg.model_declination_error_deg + (
+            sig_deg * float(rng.standard_normal()) if sig_deg > 0.0 else 0.0
+        )
+        self._R_true = rot_z(-math.radians(self.declination_error_deg))
         self._anom_p = np.array([a.position_m for a in cfg.anomalies], float).reshape(-1, 3)
         self._anom_f = np.array([a.field_nt for a in cfg.anomalies], float).reshape(-1, 3)
         self._anom_s = np.array([a.extent_m for a in cfg.anomalies], float)
@@ -250,6 +260,7 @@ class Magnetometer:
             "hard_iron_nt": list(c.hard_iron_nt),
             "error_sigma_nt": c.declared_error_sigma_nt(),
             "declination_deg": math.degrees(mm.declination_rad),
+            "declination_error_deg": self.declination_error_deg,
             "inclination_deg": math.degrees(mm.inclination_rad),
             "field_horizontal_nt": mm.horizontal_nt,
             "wmm_year": mm.year,

@@ -95,6 +95,7 @@ def model():
 def mag_heading(truth, model, seed=0, engine_on=False, arm=(0.0, 0.0, 0.0), **cfg):
     """Run the magnetometer strategy on an ideal IMU; returns (estimate, heading error rad)."""
     cfg.setdefault("noise_nt", 0.0)
+    cfg.setdefault("declination_error_sigma_deg", 0.0)  # the INS's model is the truth unless a test says otherwise
     options = {k: cfg.pop(k) for k in list(cfg) if k == "declination_correction"}
     sensor = Magnetometer(
         validate_section("magnetometer", cfg),
@@ -127,7 +128,8 @@ def test_clean_sensor_gives_true_heading_also_tilted(model):
 def test_field_in_body_axes(model):
     # pointing at magnetic North, level: the field is ahead and down, nothing sideways
     truth = static_truth(duration_s=1.0, heading=model.declination_rad)
-    s = Magnetometer(validate_section("magnetometer", {"noise_nt": 0.0}), np.zeros(3), np.random.default_rng(0), model)
+    cfg = validate_section("magnetometer", {"noise_nt": 0.0, "declination_error_sigma_deg": 0.0})
+    s = Magnetometer(cfg, np.zeros(3), np.random.default_rng(0), model)
     m = s.process(truth).m_b_nt
     np.testing.assert_allclose(m[0], [model.horizontal_nt, 0.0, model.field_n_nt[2]], atol=1e-6)
     assert m[0, 2] < 0  # northern hemisphere: the field points down (-Up)
@@ -200,11 +202,37 @@ def test_strategy_sigma_follows_eq41_and_matches_monte_carlo(model):
     assert np.std(errs) == pytest.approx(sensor_part, rel=0.10)
 
 
+def test_default_field_draws_the_wmm_declination_error_and_the_sigma_covers_it(model):
+    # by default the true declination differs from the INS's WMM by a per-run draw of the WMM sigma
+    # (crustal field): the errors then scatter by the whole claimed sigma, sensor part and declination
+    truth = static_truth(duration_s=2.0)
+    errs, sig = [], []
+    for seed in range(400):
+        est, err = mag_heading(truth, model, seed=seed, bias_repeatability_nt=100.0, noise_nt=50.0,
+                               declination_error_sigma_deg=None)
+        errs.append(err)
+        sig.append(est.heading_sigma_rad)
+    errs, sig = np.asarray(errs), np.asarray(sig)
+    sensor = math.hypot(100.0, 50.0 / math.sqrt(20)) / model.horizontal_nt
+    assert model.declination_sigma_rad > 0.8 * sensor  # the declination part is not negligible here
+    # normalised RMS 1 within the 400-draw scatter (about 0.035); without the draw it would be
+    # sensor / sigma, about 0.6; with the draw applied with the wrong sign nothing changes (symmetric),
+    # so the draw's sign is checked against a fixed error below
+    assert np.sqrt(np.mean((errs / sig) ** 2)) == pytest.approx(1.0, abs=0.12)
+    # the draw rotates the true field clockwise like model_declination_error_deg: heading error -d
+    s = Magnetometer(validate_section("magnetometer", {"noise_nt": 0.0, "declination_error_sigma_deg": 2.0}),
+                     np.zeros(3), np.random.default_rng(3), model)
+    d = s.declination_error_deg
+    assert abs(d) > 0.1 and s.summary()["declination_error_deg"] == d
+    est, err = mag_heading(truth, model, model_declination_error_deg=d)
+    assert math.degrees(err) == pytest.approx(-d, abs=1e-6)
+
+
 def test_soft_iron_scales_the_field(model):
     truth = static_truth(duration_s=1.0)
     S = ((1.05, 0.02, 0.0), (0.02, 0.95, 0.0), (0.0, 0.0, 1.0))
     s = Magnetometer(
-        validate_section("magnetometer", {"noise_nt": 0.0, "soft_iron": S}),
+        validate_section("magnetometer", {"noise_nt": 0.0, "declination_error_sigma_deg": 0.0, "soft_iron": S}),
         np.zeros(3),
         np.random.default_rng(0),
         model,
