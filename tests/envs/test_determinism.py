@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from alignlab.envs.cli.main import main
 from alignlab.envs.run.runner import Run, rng_for
@@ -16,6 +17,7 @@ def _json(capsys, path, *extra):
     return capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_same_seed_same_bytes_other_seed_other_errors(capsys, write_scenario):
     p = write_scenario(scenario_dict(duration_s=8.0, manoeuvre=[{"hold_s": 8.0}], imu=NOISY_IMU))
     a = _json(capsys, p)

@@ -218,6 +218,7 @@ def test_a_crash_in_one_member_is_counted_and_the_others_run(monkeypatch):
     assert rep["members"][1]["status"] in ("valid", "invalid")
 
 
+@pytest.mark.slow
 def test_worker_processes_survive_a_crash_a_dead_worker_and_a_hung_run(monkeypatch):
     monkeypatch.setattr(pop, "Run", CrashingRun)
     rep = pop.run_population(5, 1, 2, duration_range_s=SHORT, progress=False, member_fn=dying_worker)

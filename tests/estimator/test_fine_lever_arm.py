@@ -12,6 +12,7 @@ normalised RMS scatters by about 1 / sqrt(40) = 0.16), and 5 draws with a zero l
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from alignlab.envs.run.montecarlo import McWorker
 from alignlab.envs.run.runner import cached_truth
@@ -51,6 +52,7 @@ def test_the_turning_car_gives_the_filter_the_rear_axle():
     np.testing.assert_array_equal(run.sensors["odometer"].lever_arm_b, run.truth.vehicle.sensor_sites["odometer"])
 
 
+@pytest.mark.slow
 def test_turning_gnss_odometer_is_honest_with_the_real_lever_arm_and_not_without():
     real = _nrms(20, zero_lever=False)
     zero = _nrms(5, zero_lever=True)

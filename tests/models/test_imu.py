@@ -232,6 +232,7 @@ def test_white_noise_std_equals_arw_vrw():
     assert np.all(np.abs(g.mean(axis=0)) < 4 * arw * math.sqrt(T) / math.sqrt(len(g)))
 
 
+@pytest.mark.slow
 def test_repeatability_draws_have_the_configured_sigma():
     """Over 2000 switch-ons (6000 axis draws, std error 0.9 %): std of bias, scale, misalignment within 5 %."""
     spec = imu_spec_from_dict({"grade": "tactical"})

@@ -79,6 +79,7 @@ def test_gyrocompass_heading_error_from_east_gyro_bias(lat_deg):
     assert seclat_factor == pytest.approx(3.81, abs=0.005)
 
 
+@pytest.mark.slow
 def test_gyrocompass_arw_convergence_eq40():
     """Eq. 40 (no bias): std of the heading error at time t = ARW / (sqrt(t) Omega cos L),
     i.e. 3.81 * 60 * ARW[deg/sqrt(h)] / sqrt(t[s]) deg seclat, over 40 Monte Carlo runs, within 25%.
