@@ -36,6 +36,9 @@ ENTRY_POINTS = {
     "alignlab/BoatAlign-v0": "alignlab.envs.gym.env:BoatAlignEnv",
     "alignlab/QuadAlign-v0": "alignlab.envs.gym.env:QuadAlignEnv",
 }
+#: ``spec.max_episode_steps`` of every id: the default budget (120 s) in default decision periods (1 s);
+#: the environment itself ends the episode at its budget (``terminated``), this is the TimeLimit net
+MAX_EPISODE_STEPS = 120
 #: the module whose import triggers the registration
 TARGET = "gymnasium.envs.registration"
 #: the file name of the start-up hook in site-packages
@@ -49,7 +52,7 @@ def register(registration) -> None:
     registry = registration.registry
     for env_id, entry_point in ENTRY_POINTS.items():
         if env_id not in registry:
-            registration.register(id=env_id, entry_point=entry_point)
+            registration.register(id=env_id, entry_point=entry_point, max_episode_steps=MAX_EPISODE_STEPS)
 
 
 class _Loader:

@@ -48,7 +48,7 @@ from alignlab.envs.records.writer import RunRecorder, start_time_ns_of
 from alignlab.envs.run.runner import Run
 from alignlab.envs.scenario.schema import apply_overrides, load_toml, resolve_scenario_path, validate_scenario
 from alignlab.models.errors import ConfigError
-from alignlab.models.vehicles import check_plan
+from alignlab.models.vehicles import check_plan, vehicle_class
 
 ENV_IDS = {"car": "alignlab/CarAlign-v0", "boat": "alignlab/BoatAlign-v0", "quadrotor": "alignlab/QuadAlign-v0"}
 
@@ -106,6 +106,47 @@ def env_scenario_raw(kind: str, scenario: str | Path | Mapping | None, overrides
     return raw
 
 
+#: named difficulty levels: what each draws per episode on top of the true heading (docs/gym.md)
+DIFFICULTIES = ("easy", "default", "hard")
+#: latitude range of the hard level, deg (Earth rate and gravity change with it)
+HARD_LAT_DEG = (-60.0, 60.0)
+#: the keys ``reset(options=...)`` takes (each for that episode only)
+RESET_OPTIONS = ("heading_deg", "site", "imu_grade", "sensors", "sea_state", "overrides")
+
+
+def apply_task_settings(raw: dict, kind: str, *, site: Mapping | None = None, imu_grade: str | None = None,
+                        sensors: Mapping | None = None, sea_state: int | None = None,
+                        heading_deg: float | None = None, where: str = "") -> dict:
+    """``raw`` (a scenario table, changed in place and returned) with the task settings applied: the
+    site (``lat_deg``, ``lon_deg``, ``height_m``, any subset), the IMU grade, aiding sensor sections
+    (``{name: table}``; ``None`` removes the sensor), the boat's sea state, the true heading."""
+    if site is not None:
+        if not isinstance(site, Mapping) or not set(site) <= {"lat_deg", "lon_deg", "height_m", "date"}:
+            raise ConfigError(f"{where}site must be a table of lat_deg, lon_deg, height_m, date; got {site!r}",
+                              f"{where}site")
+        raw["site"] = {**(raw.get("site") or {}), **dict(site)}
+    if imu_grade is not None:
+        raw["imu"] = {**(raw.get("imu") or {}), "grade": str(imu_grade)}
+    if sensors is not None:
+        if not isinstance(sensors, Mapping):
+            raise ConfigError(f"{where}sensors must be a table of aiding sections, got {sensors!r}", f"{where}sensors")
+        for name, tab in sensors.items():
+            if name not in T.AIDS:
+                raise ConfigError(f"{where}sensors.{name}: unknown sensor; allowed: {', '.join(T.AIDS)}",
+                                  f"{where}sensors.{name}")
+            if tab is None or tab is False:
+                raw.pop(name, None)
+            else:
+                raw[name] = dict(tab)
+    if sea_state is not None:
+        if kind != "boat":
+            raise ConfigError(f"{where}sea_state applies to the boat only ({ENV_IDS[kind]})", f"{where}sea_state")
+        raw["vehicle"]["sea_state"] = sea_state
+    if heading_deg is not None:
+        raw["vehicle"]["heading_deg"] = float(heading_deg)
+    return raw
+
+
 def _check_number(name: str, v: Any, lo: float, hi: float, lo_open: bool = True) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
             or not ((v > lo) if lo_open else (v >= lo)) or v > hi:
@@ -142,11 +183,15 @@ class AlignEnv(gym.Env):
                  decision_period_s: float = 1.0, budget_s: float = 120.0, action_mode: str = "discrete",
                  reward_weights: Mapping[str, float] | T.RewardWeights | None = None,
                  heading_ref_deg: float | None = None, aligned_sigma_deg: float | None = None,
-                 end_when_aligned: bool = False, randomize_heading: bool = False,
+                 end_when_aligned: bool = False, randomize_heading: bool | None = None,
+                 difficulty: str = "default", site: Mapping | None = None, imu_grade: str | None = None,
+                 sensors: Mapping | None = None, sea_state: int | None = None,
                  accel_mps2: float | None = None, turn_rate_dps: float | None = None,
                  max_speed_mps: float | None = None, rotate_deg: float = 180.0,
+                 max_lateral_accel_mps2: float | None = None, jerk_mps3: float | None = None,
                  render_mode: str | None = None, render_width: int = 320, render_height: int = 240,
                  **unknown: Any):
+        self._init_kwargs = {k: v for k, v in locals().items() if k in _OPTIONS}
         if unknown:
             k = sorted(unknown)[0]
             raise ConfigError(f"{ENV_IDS[self.kind]}: unknown option {k!r}; allowed: {', '.join(_OPTIONS)}", k)
@@ -164,7 +209,14 @@ class AlignEnv(gym.Env):
         self.weights = T.RewardWeights.from_any(reward_weights)
         if isinstance(overrides, str):
             overrides = [overrides]
-        self._raw = env_scenario_raw(self.kind, scenario, overrides, self.budget_s, self.decision_period_s)
+        if difficulty not in DIFFICULTIES:
+            raise ConfigError(f"difficulty must be one of {', '.join(DIFFICULTIES)}, got {difficulty!r}", "difficulty")
+        self.difficulty = difficulty
+        raw = env_scenario_raw(self.kind, scenario, overrides, self.budget_s, self.decision_period_s)
+        if imu_grade is None and difficulty != "default":
+            imu_grade = {"easy": "tactical", "hard": "consumer"}[difficulty]
+        self._raw = apply_task_settings(raw, self.kind, site=site, imu_grade=imu_grade, sensors=sensors,
+                                        sea_state=sea_state)
         try:
             self.scenario = validate_scenario(copy.deepcopy(self._raw), source=str(scenario or self.kind))
         except ConfigError as e:
@@ -177,21 +229,32 @@ class AlignEnv(gym.Env):
                                 else _check_number("heading_ref_deg", heading_ref_deg, 0.0, 180.0))
         self.aligned_sigma_deg = (2.0 * self.heading_ref_deg if aligned_sigma_deg is None
                                   else _check_number("aligned_sigma_deg", aligned_sigma_deg, 0.0, 180.0))
+        self._fixed_ref = heading_ref_deg is not None
+        self._fixed_aligned = aligned_sigma_deg is not None
         self.end_when_aligned = bool(end_when_aligned)
+        if randomize_heading is None:         # by default the true heading is drawn per episode (no leak)
+            randomize_heading = sc.strategy.initial_heading_deg is None
         self.randomize_heading = bool(randomize_heading)
         if self.randomize_heading and sc.strategy.initial_heading_deg is not None:
             raise ConfigError("randomize_heading = True contradicts strategy.initial_heading_deg (an operator's "
                               "heading for a fixed true heading); leave one out", "randomize_heading")
         d = T.PRIMITIVE_DEFAULTS[self.kind]
-        self.sizes = T.PrimitiveSizes(
+        asked = T.PrimitiveSizes(
             accel_mps2=d["accel_mps2"] if accel_mps2 is None else _check_number("accel_mps2", accel_mps2, 0, 20),
             turn_rate_dps=d["turn_rate_dps"] if turn_rate_dps is None
             else _check_number("turn_rate_dps", turn_rate_dps, 0, 90),
             max_speed_mps=d["max_speed_mps"] if max_speed_mps is None
             else _check_number("max_speed_mps", max_speed_mps, 0, 60),
             rotate_deg=_check_number("rotate_deg", rotate_deg, -720, 720, lo_open=False))
-        if self.sizes.rotate_deg == 0:
+        if asked.rotate_deg == 0:
             raise ConfigError("rotate_deg must be non-zero, got 0", "rotate_deg")
+        self._vehicle_options = {**sc.vehicle.model_dump(exclude={"kind"}), "physics_hz": sc.physics_hz}
+        vlim = vehicle_class(self.kind).plan_limits(**self._vehicle_options)
+        self.limits, self.sizes, self.size_notes = T.action_limits(
+            self.kind, vlim, asked, self.decision_period_s,
+            jerk_mps3=None if jerk_mps3 is None else _check_number("jerk_mps3", jerk_mps3, 0, 100),
+            lateral_mps2=None if max_lateral_accel_mps2 is None
+            else _check_number("max_lateral_accel_mps2", max_lateral_accel_mps2, 0, 100))
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                               f"got {render_mode!r}", "render_mode")
@@ -204,46 +267,118 @@ class AlignEnv(gym.Env):
         if action_mode == "discrete":
             self.action_space = spaces.Discrete(len(T.ACTIONS))
         else:
-            self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+            self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         #: called at reset with (scenario, episode index) to get an MCAP recorder, or None (see RecordEpisodes)
         self.recorder_factory: Callable[[Any, int], Any] | None = None
         self._recorder = None
         self.episode = -1
         self.run = None
         self._done = True
+        self._actions: list = []
+        self._rng_after_reset = None
         if render_mode is not None:
             self._check_gl()
 
     # ------------------------------------------------------------------ episode
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """A new episode.  Draws from ``np_random``, in this order: the scenario seed (all sensor
+        noise and vehicle disturbances), the true heading (``randomize_heading``), then what the
+        difficulty level randomises.  ``options`` (this episode only): ``heading_deg`` (the true
+        heading, no draw used), ``site``, ``imu_grade``, ``sensors``, ``sea_state``, ``overrides``."""
         super().reset(seed=seed)
-        if options:
-            raise ConfigError(f"reset(options=...): no options are accepted, got {sorted(options)}", "options")
+        options = dict(options or {})
+        bad = sorted(set(options) - set(RESET_OPTIONS))
+        if bad:
+            raise ConfigError(f"reset(options=...): unknown option {bad[0]!r}; allowed: {', '.join(RESET_OPTIONS)}",
+                              f"options.{bad[0]}")
         self._close_recorder()
         raw = copy.deepcopy(self._raw)
-        raw["seed"] = int(self.np_random.integers(0, 2**62))
+        rng = self.np_random
+        raw["seed"] = int(rng.integers(0, 2**62))
+        draws: dict[str, Any] = {}
         if self.randomize_heading:
-            raw["vehicle"]["heading_deg"] = float(self.np_random.uniform(0.0, 360.0))
+            draws["heading_deg"] = float(rng.uniform(0.0, 360.0))
+        if self.difficulty == "hard":
+            draws["site"] = {"lat_deg": float(rng.uniform(*HARD_LAT_DEG))}
+            if self.kind == "boat":
+                draws["sea_state"] = int(rng.integers(0, 5))
+        site = {**draws.get("site", {}), **dict(options.get("site") or {})} or None
+        if options.get("overrides"):
+            ov = options["overrides"]
+            raw = apply_overrides(raw, [ov] if isinstance(ov, str) else list(ov))
+        apply_task_settings(raw, self.kind, site=site, imu_grade=options.get("imu_grade"),
+                            sensors=options.get("sensors"),
+                            sea_state=options.get("sea_state", draws.get("sea_state")),
+                            heading_deg=options.get("heading_deg", draws.get("heading_deg")), where="options.")
         sc = validate_scenario(raw, source=self.scenario.source)
+        self._rng_after_reset = copy.deepcopy(rng.bit_generator.state)
+        self._start(sc, raw)
+        return self._obs.copy(), self._info(T.zero_terms(), None)
+
+    def _start(self, sc, raw: dict) -> None:
+        """Begin the episode of validated scenario ``sc`` (table ``raw``)."""
         self.episode += 1
         self.run_scenario = sc
+        self._episode_raw = raw
         if self.recorder_factory is not None:
             self._recorder = self.recorder_factory(sc, self.episode)
         self.run = Run(sc, recorder=self._recorder)
         self.vehicle = self.run.truth.vehicle
         self.cmd = T.CommandState()
         self.plan: list = []
-        self.scorer = T.EpisodeScorer(self.weights, self.budget_s, self.heading_ref_deg, self.aligned_sigma_deg)
+        self._actions = []
+        ref = self.heading_ref_deg if self._fixed_ref else T.heading_reference_deg(sc)
+        al = self.aligned_sigma_deg if self._fixed_aligned else 2.0 * ref
+        self.episode_heading_ref_deg, self.episode_aligned_sigma_deg = ref, al
+        self.scorer = T.EpisodeScorer(self.weights, self.budget_s, ref, al)
         self.steps = 0
         self._done = False
         self._obs = self._observe()
-        return self._obs.copy(), self._info(T.zero_terms(), None)
+
+    # ------------------------------------------------------------------ state: planning, checkpoints, pickle
+    def get_state(self) -> dict:
+        """The episode's state, to restore with :meth:`set_state` (checkpoints, planning).
+
+        A recipe, not a memory dump: the episode's scenario table, the generator state after its
+        reset and the actions taken; :meth:`set_state` rebuilds the episode and replays the
+        actions, which the one deterministic simulation path makes bit-identical (tested).  Costs
+        the replay (about one step's time per step taken).  Plain Python data (picklable, JSON-able
+        but for the generator state's integers)."""
+        if self.run is None:
+            return {"episode": self.episode, "np_random": copy.deepcopy(self.np_random.bit_generator.state)}
+        return {"episode": self.episode - 1, "raw": copy.deepcopy(self._episode_raw),
+                "rng_after_reset": copy.deepcopy(self._rng_after_reset),
+                "np_random": copy.deepcopy(self.np_random.bit_generator.state),
+                "actions": [np.asarray(a).tolist() for a in self._actions]}
+
+    def set_state(self, state: Mapping) -> None:
+        """Restore a state of :meth:`get_state` (of this environment or one built with the same options)."""
+        self._close_recorder()
+        self._np_random, _ = gym.utils.seeding.np_random(0)
+        self._np_random.bit_generator.state = copy.deepcopy(state["np_random"])
+        self.episode = int(state["episode"])
+        if "raw" not in state:
+            self.run, self._done = None, True
+            return
+        raw = copy.deepcopy(state["raw"])
+        self._rng_after_reset = copy.deepcopy(state["rng_after_reset"])
+        self._start(validate_scenario(copy.deepcopy(raw), source=self.scenario.source), raw)
+        for a in state["actions"]:
+            self.step(np.asarray(a, dtype=np.float32) if self.action_mode == "continuous" else int(a))
+        self._np_random.bit_generator.state = copy.deepcopy(state["np_random"])
+
+    def __getstate__(self):
+        return {"kwargs": self._init_kwargs, "state": self.get_state()}
+
+    def __setstate__(self, d):
+        self.__init__(**d["kwargs"])
+        self.set_state(d["state"])
 
     def _observe(self) -> np.ndarray:
         """The observation from the estimate, the measured blocks and the agent's commands (no truth)."""
         run = self.run
         est = run.last_estimate if run.last_estimate is not None else run.strategy.estimate()
-        return T.observe(est, run.last_imu, run.last_aids, frozenset(self.scenario.aiding), self._elapsed(),
+        return T.observe(est, run.last_imu, run.last_aids, frozenset(self.run_scenario.aiding), self._elapsed(),
                          self.budget_s, self.cmd)
 
     def _elapsed(self) -> float:
@@ -251,27 +386,34 @@ class AlignEnv(gym.Env):
         tl = self.run.timeline["t_s"]
         return float(tl[-1]) if tl else 0.0
 
-    def _primitive(self, action) -> tuple[str, list]:
-        """The manoeuvre for ``action`` that the vehicle can do now (the first feasible candidate)."""
+    def _primitive(self, action) -> tuple[str, str, list, list[str]]:
+        """(requested primitive, applied primitive, manoeuvres, notes): the manoeuvre for ``action``
+        inside the envelope (:attr:`limits`) that the vehicle can do now; every change from what was
+        asked is one note."""
         if self.action_mode == "discrete":
             kind, a, r = T.ACTIONS[int(action)], 1.0, 1.0
         else:
             kind, a, r = T.continuous_kind(np.asarray(action, dtype=float), self.cmd)
         opts = {**self.run_scenario.vehicle.model_dump(exclude={"kind"}), "physics_hz": self.run_scenario.physics_hz}
-        queue = T.candidates(kind, a, r, self.cmd, self.sizes, self.decision_period_s)
+        notes: list[str] = []
+        queue = T.candidates(kind, a, r, self.cmd, self.sizes, self.decision_period_s, self.limits, notes)
         i = 0
         while i < len(queue):
             label, m = queue[i]
             if m is None:        # e.g. rotate while moving: brake first
-                queue[i + 1:i + 1] = T.candidates(label, 1.0, 1.0, self.cmd, self.sizes, self.decision_period_s)
+                queue[i + 1:i + 1] = T.candidates(label, 1.0, 1.0, self.cmd, self.sizes, self.decision_period_s,
+                                                  self.limits, notes)
                 i += 1
                 continue
             try:
                 check_plan(self.kind, [*self.plan, m], opts)
-            except ConfigError:
+            except ConfigError as e:
+                notes.append(f"{label} refused by the vehicle: {e}")
                 i += 1
                 continue
-            return label, [m]
+            if label != kind and not notes:
+                notes.append(f"{kind} not possible now: {label}")
+            return kind, label, [m], notes
         raise RuntimeError(f"no feasible manoeuvre for {kind!r} (speed {self.cmd.speed_mps:g} m/s)")  # hold always is
 
     def step(self, action):
@@ -281,15 +423,12 @@ class AlignEnv(gym.Env):
                                           if self.action_mode == "continuous" else action):
             raise gym.error.InvalidAction(f"action {action!r} is outside the action space {self.action_space} "
                                           f"of {ENV_IDS[self.kind]} (action_mode = {self.action_mode!r})")
-        label, ms = self._primitive(action)
+        requested, label, ms, notes = self._primitive(action)
+        self._actions.append(np.asarray(action).copy() if self.action_mode == "continuous" else int(action))
         effort = 0.0
         for m in ms:
-            e, v = T.effort_units(m, self.cmd.speed_mps)
-            effort += e
-            self.cmd.speed_mps = v
-            if m.by_deg is not None:
-                self.cmd.turn_deg = (self.cmd.turn_deg + float(m.by_deg)) % 360.0
-            self.cmd.n += 1
+            effort += T.effort_units(m, self.cmd.speed_mps)[0]
+            self.cmd.applied(m)
         self.vehicle.append_manoeuvres(ms)
         self.plan.extend(ms)
         if self._recorder is not None:
@@ -297,6 +436,7 @@ class AlignEnv(gym.Env):
         terms = T.zero_terms()
         first = True
         ran = False
+        periods = 0
         # one decision period; a rotate lasts until it has ended (whole periods), within the budget
         while self.run.step():
             ran = True
@@ -305,6 +445,7 @@ class AlignEnv(gym.Env):
             for k, v in ct.items():
                 terms[k] += v
             self.steps += 1
+            periods += 1
             if not (ms[-1].kind == "rotate" and not self.vehicle.finished):
                 break
         if not ran:
@@ -318,6 +459,9 @@ class AlignEnv(gym.Env):
         reward = float(sum(terms.values()))
         self._obs = self._observe()
         info = self._info(terms, label)
+        info["action_requested"] = requested
+        info["action_limited"] = notes
+        info["periods"] = periods
         if terminated:
             info["episode_summary"] = self._summary()
             self._finish_recorder(info["episode_summary"])
@@ -330,6 +474,9 @@ class AlignEnv(gym.Env):
             "t_s": self._elapsed(),
             "reward_terms": dict(terms),
             "action_applied": label,
+            "action_requested": None,
+            "action_limited": list(self.size_notes) if label is None else [],
+            "periods": 0,
             "heading_error_deg": f.get("heading_error_deg"),
             "roll_error_deg": f.get("roll_error_deg"),
             "pitch_error_deg": f.get("pitch_error_deg"),
@@ -341,7 +488,8 @@ class AlignEnv(gym.Env):
     def _summary(self) -> dict:
         res = self.run.result()
         return {"final": res["final"], "plan": [m.describe() for m in self.plan], **self.scorer.summary(),
-                "scenario_seed": self.run_scenario.seed}
+                "scenario_seed": self.run_scenario.seed,
+                "true_initial_heading_deg": float(self.run_scenario.vehicle.heading_deg)}
 
     # ------------------------------------------------------------------ recording
     def _finish_recorder(self, summary: dict) -> None:
@@ -357,13 +505,20 @@ class AlignEnv(gym.Env):
             self._recorder = None
 
     # ------------------------------------------------------------------ rendering
+    #: the message of this process's first failed GL context, if any: a second attempt can abort the
+    #: interpreter (GLFW without a display), so the failure is remembered and raised again at once
+    _gl_failure: ClassVar[str | None] = None
+
     def _check_gl(self) -> None:
+        if AlignEnv._gl_failure is not None:
+            raise RenderingUnavailable(AlignEnv._gl_failure + " (remembered: this process's first attempt failed)")
         try:
             self._make_renderer()
         except RenderingUnavailable:
             raise
         except Exception as e:  # noqa: BLE001 - every GL failure becomes the one clear error
-            raise RenderingUnavailable(self._gl_message(e)) from e
+            AlignEnv._gl_failure = self._gl_message(e)
+            raise RenderingUnavailable(AlignEnv._gl_failure) from e
 
     @staticmethod
     def _gl_message(e: BaseException) -> str:
@@ -379,6 +534,8 @@ class AlignEnv(gym.Env):
             h, w = self.render_size
             model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), w)
             model.vis.global_.offheight = max(int(model.vis.global_.offheight), h)
+            model.vis.headlight.ambient[:] = 0.45      # the default scenes are dark
+            model.vis.headlight.diffuse[:] = 0.7
             self._renderer = mujoco.Renderer(model, h, w)
             self._render_model = model
             self._render_data = mujoco.MjData(model)
@@ -398,18 +555,20 @@ class AlignEnv(gym.Env):
             if self._renderer is not None:
                 self._renderer.close()
             self._renderer = None
-            try:
-                self._make_renderer()
-            except Exception as e:  # noqa: BLE001
-                raise RenderingUnavailable(self._gl_message(e)) from e
+            self._check_gl()
         d = self._render_data
         d.qpos[:] = veh.data.qpos
         d.qvel[:] = veh.data.qvel
         mujoco.mj_forward(self._render_model, d)      # a copy: the simulation's mjData is not touched
+        body = veh.model.body(veh.main_body).id
         cam = mujoco.MjvCamera()
-        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        cam.trackbodyid = veh.model.body(veh.main_body).id
-        cam.distance, cam.elevation, cam.azimuth = 12.0, -25.0, 135.0
+        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING      # follows the vehicle
+        cam.trackbodyid = body
+        # frames the vehicle: 3.5 times its bounding radius, from behind and above its heading
+        cam.distance = float(np.clip(3.5 * _body_radius(veh.model, body), 1.5, 60.0))
+        cam.elevation = -20.0
+        R = d.xmat[body].reshape(3, 3)
+        cam.azimuth = float(np.degrees(np.arctan2(R[1, 0], R[0, 0]))) + 180.0 - 30.0
         self._renderer.update_scene(d, camera=cam)
         return self._renderer.render().copy()
 
@@ -422,8 +581,21 @@ class AlignEnv(gym.Env):
 
 
 _OPTIONS = ("scenario", "overrides", "decision_period_s", "budget_s", "action_mode", "reward_weights",
-            "heading_ref_deg", "aligned_sigma_deg", "end_when_aligned", "randomize_heading", "accel_mps2",
-            "turn_rate_dps", "max_speed_mps", "rotate_deg", "render_mode", "render_width", "render_height")
+            "heading_ref_deg", "aligned_sigma_deg", "end_when_aligned", "randomize_heading", "difficulty", "site",
+            "imu_grade", "sensors", "sea_state", "accel_mps2", "turn_rate_dps", "max_speed_mps", "rotate_deg",
+            "max_lateral_accel_mps2", "jerk_mps3", "render_mode", "render_width", "render_height")
+
+
+def _body_radius(model, body: int) -> float:
+    """Bounding radius (m) of the geoms of ``body``'s subtree about the body (approximate: body offsets added)."""
+    r = 0.5
+    for g in range(model.ngeom):
+        b = int(model.geom_bodyid[g])
+        if b == 0 or int(model.body_rootid[b]) != int(model.body_rootid[body]):
+            continue
+        off = float(np.linalg.norm(model.geom_pos[g])) + (float(np.linalg.norm(model.body_pos[b])) if b != body else 0)
+        r = max(r, off + float(model.geom_rbound[g]))
+    return r
 
 
 class CarAlignEnv(AlignEnv):

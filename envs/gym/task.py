@@ -136,13 +136,19 @@ class RewardWeights:
 # --------------------------------------------------------------------------- references
 
 
-def heading_reference_deg(sc: Scenario) -> float:
-    """What the sensors of scenario ``sc`` allow for the heading (deg, one sigma): the best of
+#: the time span (s) of the GNSS in-motion term of the heading reference: a fixed figure, so that the
+#: reward scale does not depend on the episode's budget (scores at different budgets compare)
+REFERENCE_SPAN_S = 120.0
+
+
+def heading_reference_deg(sc: Scenario, span_s: float = REFERENCE_SPAN_S) -> float:
+    """What the sensors of scenario ``sc`` allow for the heading (deg, one sigma), over a fixed
+    span of ``span_s`` (default :data:`REFERENCE_SPAN_S`, 120 s, whatever the budget): the best of
 
     * Earth rate with bias separation (multi-position, Eq. 17): gyro bias instability / (Omega cos L),
       for a North-finding IMU (repeatability <= 0.1 deg/h);
     * GNSS in motion (``budget.gnss_inmotion_heading_sigma_rad``, Eq. 45): a 10 m/s speed change
-      in the middle of the budget, with the receiver's horizontal sigma;
+      in the middle of ``span_s``, with the receiver's horizontal sigma;
     * dual antenna (Eq. 44): relative sigma / baseline;
     * magnetometer: the declination model's sigma;
 
@@ -153,7 +159,7 @@ def heading_reference_deg(sc: Scenario) -> float:
     lat = sc.lat_rad
     if g.bias_repeatability * RPS_TO_DPH <= NORTH_FINDING_REPEATABILITY_DPH and abs(math.degrees(lat)) < 89:
         cands.append(float(budget.eq17_heading_sigma_rad(max(g.bias_instability, 1e-12), lat)) * RAD_TO_DEG)
-    half = 0.5 * sc.duration_s
+    half = 0.5 * float(span_s)
     if "gnss" in sc.aiding:
         hs = float(getattr(sc.aiding["gnss"], "horizontal_sigma_m", 0.0) or 0.0)
         cands.append(budget.gnss_inmotion_heading_sigma_rad(max(hs, 1e-3), 10.0, half, half) * RAD_TO_DEG)
@@ -177,6 +183,17 @@ class CommandState:
     speed_mps: float = 0.0          #: planned speed at the end of the plan
     turn_deg: float = 0.0           #: commanded heading change since the start (clockwise)
     n: int = 0                      #: manoeuvres appended
+    lat_mps2: float = 0.0           #: commanded lateral acceleration of the last manoeuvre (v rate, right > 0)
+
+    def applied(self, m: Manoeuvre) -> None:
+        """Update the commands with manoeuvre ``m`` (speed, heading, lateral acceleration, count)."""
+        _, v = effort_units(m, self.speed_mps)
+        self.lat_mps2 = (math.copysign(self.speed_mps * math.radians(float(m.rate_dps)), float(m.by_deg))
+                         if m.kind == "turn" else 0.0)
+        self.speed_mps = v
+        if m.by_deg is not None:
+            self.turn_deg = (self.turn_deg + float(m.by_deg)) % 360.0
+        self.n += 1
 
 
 def effort_units(m: Manoeuvre, v_before: float) -> tuple[float, float]:
@@ -207,19 +224,108 @@ class PrimitiveSizes:
     rotate_deg: float = 180.0
 
 
+#: per vehicle kind: largest change of the commanded acceleration per second (m/s^3) and the default
+#: cap of the lateral (centripetal) acceleration of a turn (m/s^2).  Jerk: 2.5 m/s^3 for a car is the
+#: upper end of "comfortable" longitudinal jerk in road-vehicle studies (e.g. Bae et al. 2019,
+#: "Self-driving like a human driver instead of a robocar", arXiv:1909.11560, 0.9-2.5 m/s^3); the
+#: lateral cap of 3 m/s^2 (0.3 g) is about the most a driver uses in normal driving (AASHTO "Green
+#: Book" side friction factors 0.1-0.3 at road speeds), well inside the car model's 0.8 g of grip.
+#: The boat and the quadrotor are bounded by their own plan limits (turn radius, yaw rate, tilt).
+MOTION_DEFAULTS = {
+    "car": {"jerk_mps3": 2.5, "lateral_mps2": 3.0, "rotate_yaw_dps": 19.5, "yaw_step_dps": 10.0},
+    "boat": {"jerk_mps3": 0.8, "lateral_mps2": math.inf, "rotate_yaw_dps": 6.0, "yaw_step_dps": 5.0},
+    "quadrotor": {"jerk_mps3": 4.0, "lateral_mps2": 3.0, "rotate_yaw_dps": 30.0, "yaw_step_dps": 15.0},
+}
+#: ``yaw_step_dps``: the commanded turn rate changes by at most this much from one period to the next
+#: (a step of the yaw-rate reference makes the steering overshoot: at 3.7 m/s a 0 -> 38 deg/s step
+#: gave twice the commanded lateral acceleration); the default primitive rates are within it.
+#: ``rotate_yaw_dps``: the yaw rate of each vehicle's own ``rotate`` (car: 1.5 m/s on its 4.4 m
+#: rotate radius, ``Car.ROTATE_SPEED_MPS`` and ``ROTATE_STEER_RAD``; boat and quadrotor:
+#: ``ROTATE_RATE_DPS``), for the envelope of the yaw rate.
+
+
+@dataclass(frozen=True)
+class ActionLimits:
+    """The envelope every action goes through: the vehicle's own plan limits (:class:`VehicleLimits`),
+    the environment's jerk limit and lateral-acceleration cap.
+
+    ``accel_mps2`` is the largest speed change rate a primitive commands: at most the vehicle's
+    acceleration and deceleration limits and ``jerk_mps3 T / 2`` (so that reversing from full
+    acceleration to full braking between two periods of ``T`` stays within the jerk limit)."""
+
+    vehicle: Any                    #: the vehicle's VehicleLimits
+    max_speed_mps: float
+    accel_mps2: float
+    jerk_mps3: float
+    lateral_mps2: float
+    yaw_step_dps: float = math.inf
+
+    def turn_rate_dps(self, v_mps: float) -> tuple[float, str]:
+        """The fastest turn at planned speed ``v_mps`` (deg/s) and what sets it: the vehicle's own
+        limit (lateral grip, turn radius, yaw rate) or the lateral cap (``"lateral cap"``)."""
+        if v_mps < self.vehicle.min_turn_speed_mps or v_mps <= 0:
+            return 0.0, "speed"
+        top, why = self.vehicle.max_turn_rate_dps(v_mps)
+        if math.isfinite(self.lateral_mps2):
+            cap = math.degrees(self.lateral_mps2 / v_mps)
+            if cap < top:
+                top, why = cap, "lateral cap"
+        return top, why
+
+    def max_yaw_rate_dps(self, v_max: float | None = None) -> float:
+        """The fastest commanded turn over the speeds up to ``v_max`` (default ``max_speed_mps``), deg/s."""
+        vs = np.linspace(max(self.vehicle.min_turn_speed_mps, 1e-3), v_max or self.max_speed_mps, 200)
+        return float(max(self.turn_rate_dps(float(v))[0] for v in vs))
+
+
+def action_limits(kind: str, vlim, sizes: PrimitiveSizes, period_s: float, jerk_mps3: float | None = None,
+                  lateral_mps2: float | None = None) -> tuple[ActionLimits, PrimitiveSizes, list[str]]:
+    """The envelope of vehicle ``kind`` (its VehicleLimits ``vlim``), and the primitive sizes clipped to
+    it, with one note per clipped size (what was asked, what is used, which limit)."""
+    d = MOTION_DEFAULTS[kind]
+    j = d["jerk_mps3"] if jerk_mps3 is None else float(jerk_mps3)
+    lat = d["lateral_mps2"] if lateral_mps2 is None else float(lateral_mps2)
+    lat = min(lat, vlim.max_lateral_accel_mps2)
+    notes = []
+    a_top = min(vlim.max_accel_mps2, vlim.max_decel_mps2, 0.5 * j * period_s)
+    acc = sizes.accel_mps2
+    if acc > a_top:
+        why = ("the vehicle's acceleration limit" if a_top < 0.5 * j * period_s
+               else f"the jerk limit {j:g} m/s^3 over a {period_s:g} s period")
+        notes.append(f"accel_mps2 = {acc:g} clipped to {a_top:.4g} m/s^2 ({why})")
+        acc = a_top
+    vmax = sizes.max_speed_mps
+    if vmax > vlim.max_speed_mps:
+        notes.append(f"max_speed_mps = {vmax:g} clipped to {vlim.max_speed_mps:g} m/s (the vehicle's top speed)")
+        vmax = vlim.max_speed_mps
+    lim = ActionLimits(vlim, vmax, acc, j, lat, d["yaw_step_dps"])
+    return lim, PrimitiveSizes(acc, sizes.turn_rate_dps, vmax, sizes.rotate_deg), notes
+
+
 def candidates(kind: str, a: float, r: float, cmd: CommandState, sz: PrimitiveSizes,
-               period_s: float) -> list[tuple[str, Manoeuvre | None]]:
+               period_s: float, lim: ActionLimits | None = None, notes: list[str] | None = None
+               ) -> list[tuple[str, Manoeuvre | None]]:
     """Manoeuvres for one decision period, in order of preference (the first feasible is used).
 
     ``kind`` is a discrete primitive (:data:`ACTIONS`); ``a`` and ``r`` in [-1, 1] scale the
-    acceleration and the turn rate (1 for discrete primitives).
+    acceleration and the turn rate (1 for discrete primitives).  With ``lim`` every candidate is
+    inside the envelope: a ``hold`` while moving ramps the speed down at ``sz.accel_mps2`` (it
+    does not drop the planned speed to 0 at once), a turn's rate is at most
+    :meth:`ActionLimits.turn_rate_dps` at the planned speed; each such change is described in
+    ``notes`` (the environment puts them in ``info["action_limited"]``).
     """
     v = cmd.speed_mps
     T = period_s
     out: list[tuple[str, Manoeuvre | None]] = []
+    note = notes.append if notes is not None else (lambda _s: None)
     hold = ("hold", Manoeuvre("hold", T, index=cmd.n))
     cruise = ("cruise", Manoeuvre("cruise", T, index=cmd.n)) if v > 0 else hold
     if kind == "hold":
+        if v > 0 and lim is not None:
+            to = max(0.0, v - sz.accel_mps2 * T)
+            note(f"hold at {v:.4g} m/s: braking at {sz.accel_mps2:.4g} m/s^2 to {to:.4g} m/s (the vehicle stops "
+                 "within its limits)")
+            return [("brake", Manoeuvre("decelerate", T, to_speed_mps=round(to, 9), index=cmd.n))]
         return [hold]
     if kind == "cruise":
         return [cruise]
@@ -227,6 +333,8 @@ def candidates(kind: str, a: float, r: float, cmd: CommandState, sz: PrimitiveSi
         to = min(sz.max_speed_mps, v + abs(a) * sz.accel_mps2 * T)
         if to > v + 1e-9:
             out.append(("accelerate", Manoeuvre("accelerate", T, to_speed_mps=round(to, 9), index=cmd.n)))
+        else:
+            note(f"accelerate at the top speed {sz.max_speed_mps:g} m/s: cruise")
         return [*out, cruise]
     if kind == "brake":
         to = max(0.0, v - abs(a) * sz.accel_mps2 * T)
@@ -235,21 +343,48 @@ def candidates(kind: str, a: float, r: float, cmd: CommandState, sz: PrimitiveSi
         return [*out, cruise]
     if kind in ("turn_left", "turn_right"):
         sgn = 1.0 if kind == "turn_right" else -1.0
-        for f in (1.0, 0.5, 0.25):
-            rate = abs(r) * sz.turn_rate_dps * f
+        rate = abs(r) * sz.turn_rate_dps
+        if lim is not None:
+            top, why = lim.turn_rate_dps(v)
+            # lateral jerk: the commanded lateral acceleration changes by at most jerk T per period
+            prev = cmd.lat_mps2 * sgn
+            jt = max(0.0, prev) + lim.jerk_mps3 * T
+            if v > 0 and math.degrees(jt / v) < top:
+                top, why = math.degrees(jt / v), f"lateral jerk {lim.jerk_mps3:g} m/s^3"
+            ys = max(0.0, math.degrees(prev / v) if v > 0 else 0.0) + lim.yaw_step_dps
+            if ys < top:
+                top, why = ys, f"turn-rate step {lim.yaw_step_dps:g} deg/s per period"
+            if top <= 1e-6:
+                note(f"{kind} at {v:.4g} m/s: the vehicle cannot turn below "
+                     f"{lim.vehicle.min_turn_speed_mps:g} m/s: {cruise[0]}")
+                return [cruise]
+            if rate > top:
+                note(f"{kind} at {rate:.4g} deg/s clipped to {top:.4g} deg/s at {v:.4g} m/s ({why})")
+                rate = top * (1.0 - 1e-9)
             if rate > 1e-6:
                 out.append((kind, Manoeuvre("turn", None, by_deg=sgn * rate * T, rate_dps=rate, index=cmd.n)))
+            return [*out, cruise]
+        for f in (1.0, 0.5, 0.25):
+            rt = rate * f
+            if rt > 1e-6:
+                out.append((kind, Manoeuvre("turn", None, by_deg=sgn * rt * T, rate_dps=rt, index=cmd.n)))
         return [*out, cruise]
     if kind == "rotate":
+        if v > 0 and lim is not None:
+            note(f"rotate at {v:.4g} m/s: the vehicle must stop first: braking")
+            return candidates("brake", 1.0, 1.0, cmd, sz, period_s, lim, notes)
         return [("rotate", Manoeuvre("rotate", None, by_deg=sz.rotate_deg, index=cmd.n)), ("brake", None), cruise]
     raise ValueError(f"unknown primitive {kind!r}; allowed: {', '.join(ACTIONS)}")
 
 
 def continuous_kind(action: NDArray, cmd: CommandState, deadband: float = 0.05) -> tuple[str, float, float]:
-    """Primitive of a continuous action ``[accel, turn]`` in [-1, 1]^2: a turn when ``|turn|`` is
-    above the dead band and larger than ``|accel|`` (the speed is then held), else a speed change,
-    else hold (stopped) or cruise."""
+    """Primitive of a continuous action ``[accel, turn, rotate]`` in [-1, 1]^3: ``rotate`` when the
+    third component is above 0.5 (by ``rotate_deg``; a moving vehicle brakes first); a turn when
+    ``|turn|`` is above the dead band and larger than ``|accel|`` (the speed is then held), else a
+    speed change, else hold (stopped) or cruise.  A 2-vector (no rotate) is accepted too."""
     a, r = float(action[0]), float(action[1])
+    if len(action) > 2 and float(action[2]) > 0.5:
+        return "rotate", 1.0, 1.0
     if abs(r) > deadband and abs(r) >= abs(a):
         return ("turn_right" if r > 0 else "turn_left"), 1.0, abs(r)
     if a > deadband:

@@ -59,7 +59,7 @@ def test_check_env_continuous_actions():
         warnings.simplefilter("error")
         env = CarAlignEnv(budget_s=6.0, action_mode="continuous")
         check_env(env, skip_render_check=True)
-        assert env.action_space.shape == (2,)
+        assert env.action_space.shape == (3,)          # accel, turn, rotate
 
 
 @pytest.mark.slow
@@ -273,6 +273,10 @@ from alignlab.envs.gym.env import CarAlignEnv, RenderingUnavailable
 try:
     env = CarAlignEnv(budget_s=2.0, render_mode="rgb_array", render_width=64, render_height=48)
 except RenderingUnavailable as e:
+    try:                         # a second attempt: the same clear error, never an abort (SIGABRT)
+        CarAlignEnv(budget_s=2.0, render_mode="rgb_array")
+    except RenderingUnavailable as e2:
+        print("AGAIN", "remembered" in str(e2))
     print("UNAVAILABLE", e); sys.exit(3)
 env.reset(seed=0)
 img0 = env.render()
@@ -305,6 +309,7 @@ def test_render_without_a_gl_backend_is_a_clear_error():
     assert p.returncode == 3, p.stdout + p.stderr[-2000:]
     assert "UNAVAILABLE render_mode='rgb_array' needs MuJoCo offscreen rendering" in p.stdout
     assert "MUJOCO_GL=glfw" in p.stdout and "Set MUJOCO_GL=egl" in p.stdout and "MUJOCO_GL=osmesa" in p.stdout
+    assert "AGAIN True" in p.stdout              # the second construction raised the remembered error
 
 
 def test_render_mode_none_returns_none():
@@ -566,3 +571,245 @@ def test_module_qualified_id_still_works():
     p = _python(_MAKE)
     assert p.returncode == 0, p.stderr[-2000:]
     assert f"OK {ENV_IDS['car']} ({len(T.OBS_NAMES)},)" in p.stdout
+
+
+# --------------------------------------------------------------------------- no truth leak
+#: the fixed plan of the leak test: accelerate for 60 % of the budget, one turn, then cruise
+def _leak_plan(i: int, n_acc: int) -> int:
+    return A["accelerate"] if i < n_acc else A["turn_right"] if i == n_acc else A["cruise"]
+
+
+def leak_figures(kind: str, n_seeds: int = 8, budget_s: float = 8.0, **kw) -> dict:
+    """Over ``n_seeds`` held-out seeds and a fixed plan: the leave-one-out residual (deg RMS) of the best
+    linear predictor of the final heading error from the observation history (the final INS heading's
+    sine and cosine, their means over the steps with a heading; the commanded turn is the same in every
+    episode under a fixed plan, so the constant carries it), the RMS heading error and the RMS of the
+    filter's own sigma."""
+    names = list(T.OBS_NAMES)
+    env = ENV_CLASSES[kind](budget_s=budget_s, **kw)
+    n_acc = int(0.6 * env.max_steps)
+    X, y, sig = [], [], []
+    for s in range(n_seeds):
+        o, _ = env.reset(seed=90_000 + s)
+        hist = [o]
+        for i in range(env.max_steps):
+            o, _, term, trunc, info = env.step(_leak_plan(i, n_acc))
+            hist.append(o)
+            if term or trunc:
+                break
+        H = np.array(hist)
+        known = H[:, names.index("heading_known")] > 0
+        hs, hc = H[:, names.index("heading_sin")], H[:, names.index("heading_cos")]
+        X.append([1.0, hs[-1], hc[-1], hs[known].mean(), hc[known].mean()])
+        y.append(info["heading_error_deg"])
+        sig.append(info["heading_sigma_deg"])
+    X, y = np.array(X), np.array(y, dtype=float)
+    res = []
+    for i in range(len(y)):                     # leave one out: every prediction is on a held-out seed
+        m = np.arange(len(y)) != i
+        b, *_ = np.linalg.lstsq(X[m], y[m], rcond=None)
+        res.append(y[i] - X[i] @ b)
+    rms = lambda v: float(np.sqrt(np.mean(np.square(v))))  # noqa: E731
+    return {"residual_deg": rms(res), "error_rms_deg": rms(y), "sigma_rms_deg": rms(sig)}
+
+
+@pytest.mark.parametrize("kind", ["car", "boat", "quadrotor"])
+def test_no_truth_leak_with_the_defaults(kind):
+    # an observation that held the truth (a fixed true heading + the commanded turns) would let a linear
+    # predictor explain the final error far below the filter's own sigma; with the heading drawn per
+    # episode it explains nothing: the held-out residual stays at the size of the error and of sigma
+    f = leak_figures(kind, budget_s=12.0 if kind == "boat" else 8.0)   # the boat needs 12 s to get a heading
+    assert f["residual_deg"] >= 0.5 * min(f["error_rms_deg"], f["sigma_rms_deg"]), f
+
+
+@pytest.mark.slow
+def test_the_leak_test_catches_a_fixed_true_heading():
+    # the old default (true heading always 30 deg): the predictor finds the error to a few 1e-4 deg
+    f = leak_figures("car", randomize_heading=False)
+    assert f["residual_deg"] < 0.05 * f["sigma_rms_deg"], f
+
+
+# --------------------------------------------------------------------------- physically bounded actions
+G0 = 9.80665
+#: per vehicle: chassis tilt bound (deg; the quadrotor tilts to accelerate, up to its 30 deg limit) and
+#: height range bound (m) over an episode
+_CHASSIS = {"car": (5.0, 0.05), "boat": (8.0, 0.1), "quadrotor": (33.0, 0.5)}
+
+
+def _envelope_check(env, actions) -> dict:
+    """Drive ``actions`` (until the end) and return the peak truth figures, 0.1 s means."""
+    lim, kind = env.limits, env.kind
+    peak = dict.fromkeys(("fx", "fy", "fz_dev", "yaw_dps", "tilt_deg"), 0.0)
+    zs = []
+    for a in actions:
+        *_, term, trunc, info = env.step(a)
+        assert isinstance(info["action_limited"], list)
+        tc = env.run.last_truth
+        n = int(round(env.run_scenario.physics_hz / 10))
+        m = len(tc.t_s) // n * n
+        dt = n / env.run_scenario.physics_hz
+        f = tc.dv_b[:m].reshape(-1, n, 3).sum(1) / dt
+        w = np.degrees(tc.dtheta_b[:m].reshape(-1, n, 3).sum(1) / dt)
+        C = tc.C_nb
+        tilt = np.degrees(np.maximum(np.abs(np.arcsin(np.clip(-C[:, 2, 0], -1, 1))),
+                                     np.abs(np.arctan2(C[:, 2, 1], C[:, 2, 2]))))
+        for k, v in (("fx", np.abs(f[:, 0])), ("fy", np.abs(f[:, 1])), ("fz_dev", np.abs(f[:, 2] - G0)),
+                     ("yaw_dps", np.abs(w[:, 2])), ("tilt_deg", tilt)):
+            peak[k] = max(peak[k], float(v.max()))
+        zs.append(tc.pos_w[:, 2])
+        if term or trunc:
+            break
+    z = np.concatenate(zs)
+    peak["z_range_m"] = float(z.max() - z.min())
+    v = lim.vehicle
+    lat = 1.5 * lim.lateral_mps2 + 0.5 if np.isfinite(lim.lateral_mps2) else 1.0
+    yaw = 1.25 * max(min(env.sizes.turn_rate_dps, lim.max_yaw_rate_dps()), T.MOTION_DEFAULTS[kind]["rotate_yaw_dps"]) + 1
+    tilt_max, z_max = _CHASSIS[kind]
+    bounds = {"fx": max(v.max_accel_mps2, v.max_decel_mps2) + 0.5, "fy": lat, "fz_dev": 2.0, "yaw_dps": yaw,
+              "tilt_deg": tilt_max, "z_range_m": z_max}
+    for k, b in bounds.items():
+        assert peak[k] <= b, (kind, env.action_mode, k, peak[k], b, peak)
+    return peak
+
+
+#: the sequence that made the old environment brake violently (hold while moving, then accelerate or turn)
+_VIOLENT = [A["accelerate"]] * 8 + [A["hold"], A["accelerate"]] * 4 + [A["hold"], A["turn_right"]] * 4 + [A["rotate"]]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["car", "boat", "quadrotor"])
+@pytest.mark.parametrize("mode", ["discrete", "continuous"])
+def test_random_actions_stay_in_the_vehicle_envelope(kind, mode):
+    # oversized primitives on purpose: the limits, not the defaults, must keep the vehicle in its envelope
+    env = ENV_CLASSES[kind](budget_s=25.0, action_mode=mode, accel_mps2=5.0, turn_rate_dps=40.0)
+    notes = env.reset(seed=3)[1]["action_limited"]
+    assert any("accel_mps2 = 5 clipped" in s for s in notes)         # recorded, not silent
+    rng = np.random.default_rng(11)
+    if mode == "discrete":
+        acts = _VIOLENT + [int(x) for x in rng.choice(7, 40, p=[.05, .15, .35, .1, .15, .15, .05])]
+    else:
+        acts = [rng.uniform(-1, 1, 3).astype(np.float32) for _ in range(40)]
+    _envelope_check(env, acts)
+
+
+def test_hold_while_moving_ramps_down_and_says_so():
+    env = CarAlignEnv(budget_s=12.0)
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(A["accelerate"])                 # 5 m/s planned
+    *_, info = env.step(A["hold"])
+    assert info["action_applied"] == "brake" and info["action_requested"] == "hold"
+    assert "hold at 5 m/s: braking at 1 m/s^2 to 4 m/s" in info["action_limited"][0]
+    assert env.cmd.speed_mps == pytest.approx(4.0)
+    *_, info = env.step(A["accelerate"])          # from 4 m/s, not from 0: no violent braking
+    assert env.plan[-1].to_speed_mps == pytest.approx(5.0)
+
+
+def test_oversized_sizes_are_clipped_and_recorded():
+    env = CarAlignEnv(budget_s=4.0, accel_mps2=9.0, max_speed_mps=59.0)
+    assert env.sizes.accel_mps2 == pytest.approx(1.25)        # jerk 2.5 m/s^3 x 1 s / 2 (< the 3.5 m/s^2 limit)
+    _, info = env.reset(seed=0)
+    assert any("accel_mps2 = 9 clipped to 1.25" in s for s in info["action_limited"])
+    *_, info = env.step(A["accelerate"])
+    assert info["action_applied"] == "accelerate"              # never silently "hold forever"
+    boat = ENV_CLASSES["boat"](budget_s=4.0, accel_mps2=2.0, max_speed_mps=9.0)
+    assert boat.sizes.max_speed_mps == 7.0 and boat.sizes.accel_mps2 == pytest.approx(0.4)
+
+
+def test_turn_rate_is_capped_by_the_lateral_acceleration():
+    env = CarAlignEnv(budget_s=30.0, turn_rate_dps=30.0, max_lateral_accel_mps2=2.0)
+    env.reset(seed=0)
+    for _ in range(14):
+        env.step(A["accelerate"])                  # 14 m/s
+    *_, info = env.step(A["turn_left"])
+    m = env.plan[-1]
+    assert m.kind == "turn" and 14.0 * np.radians(m.rate_dps) <= 2.0 + 1e-9
+    assert "lateral" in info["action_limited"][0]
+
+
+# --------------------------------------------------------------------------- tasks: options, difficulty, reward
+def test_reset_options_and_registration_kwargs():
+    env = CarAlignEnv(budget_s=3.0, site={"lat_deg": 10.0}, imu_grade="tactical")
+    _, info = env.reset(seed=1, options={"heading_deg": 123.0})
+    assert env.run_scenario.vehicle.heading_deg == 123.0
+    assert env.run_scenario.imu.grade == "tactical" and abs(np.degrees(env.run_scenario.lat_rad) - 10.0) < 1e-9
+    env.reset(seed=1, options={"site": {"lat_deg": -30.0}, "imu_grade": "consumer",
+                               "sensors": {"gnss": {"preset": "rtk", "rate_hz": 5}, "magnetometer": {}}})
+    sc = env.run_scenario
+    assert sc.imu.grade == "consumer" and sc.aiding["gnss"].horizontal_sigma_m == 0.02 and "magnetometer" in sc.aiding
+    env.reset(seed=1)                              # options are for one episode only
+    sc = env.run_scenario
+    assert sc.imu.grade == "tactical" and sc.aiding["gnss"].horizontal_sigma_m == 1.5 and "magnetometer" not in sc.aiding
+    with pytest.raises(ConfigError, match="unknown option 'speed'; allowed: heading_deg"):
+        env.reset(options={"speed": 1})
+    with pytest.raises(ConfigError, match="sea_state applies to the boat only"):
+        env.reset(options={"sea_state": 2})
+    boat = ENV_CLASSES["boat"](budget_s=3.0, sea_state=3)
+    boat.reset(seed=0)
+    assert boat.run_scenario.vehicle.sea_state == 3
+
+
+def test_heading_is_drawn_per_episode_and_difficulty_levels():
+    env = CarAlignEnv(budget_s=2.0)
+    hs = []
+    for s in range(4):
+        env.reset(seed=s)
+        hs.append(env.run_scenario.vehicle.heading_deg)
+    assert len(set(hs)) == 4 and all(0 <= h < 360 for h in hs)
+    hard = CarAlignEnv(budget_s=2.0, difficulty="hard")
+    hard.reset(seed=0)
+    assert hard.run_scenario.imu.grade == "consumer" and abs(np.degrees(hard.run_scenario.lat_rad)) <= 60
+    assert CarAlignEnv(budget_s=2.0, difficulty="easy").scenario.imu.grade == "tactical"
+    with pytest.raises(ConfigError, match="difficulty must be one of easy, default, hard"):
+        CarAlignEnv(difficulty="insane")
+
+
+def test_reward_scale_does_not_depend_on_the_budget():
+    refs = {b: CarAlignEnv(budget_s=b).heading_ref_deg for b in (20.0, 60.0, 120.0)}
+    assert refs[20.0] == refs[60.0] == refs[120.0] == pytest.approx(0.2865, abs=1e-4)
+
+
+def test_spec_max_episode_steps_is_set():
+    env = gym.make("alignlab/CarAlign-v0", budget_s=4.0)
+    assert env.spec.max_episode_steps == 120
+    env.close()
+
+
+def test_rotate_in_continuous_mode_is_one_macro_action():
+    env = CarAlignEnv(budget_s=30.0, action_mode="continuous")
+    env.reset(seed=0)
+    *_, info = env.step(np.array([0.0, 0.0, 1.0], dtype=np.float32))
+    assert info["action_applied"] == "rotate" and info["periods"] > 1      # a semi-MDP step: several periods
+    assert info["t_s"] == pytest.approx(info["periods"] * env.decision_period_s)
+
+
+# --------------------------------------------------------------------------- state, pickle
+def _continue(env, actions):
+    out = []
+    for a in actions:
+        o, r, term, trunc, info = env.step(a)
+        out.append((o.tobytes(), r, info["heading_error_deg"]))
+        if term or trunc:
+            break
+    return out
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy", "state"])
+def test_pickle_deepcopy_and_state_continue_bit_identically(how):
+    import copy
+    import pickle
+
+    env = CarAlignEnv(budget_s=8.0)
+    env.reset(seed=4)
+    for a in (A["accelerate"], A["accelerate"], A["turn_right"]):
+        env.step(a)
+    if how == "pickle":
+        twin = pickle.loads(pickle.dumps(env))
+    elif how == "deepcopy":
+        twin = copy.deepcopy(env)
+    else:
+        twin = CarAlignEnv(budget_s=8.0)
+        twin.set_state(env.get_state())
+    rest = [A["accelerate"], A["cruise"], A["brake"], A["cruise"], A["hold"]]
+    assert _continue(twin, rest) == _continue(env, rest)
+    assert twin.np_random.bit_generator.state == env.np_random.bit_generator.state
