@@ -28,6 +28,9 @@ def configure(s: argparse.ArgumentParser) -> None:
     s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key")
     s.add_argument("--weight", action="append", default=[], metavar="TERM=W",
                    help="reward weight (heading, time, distance, effort); repeatable")
+    s.add_argument("--max-lateral-accel", type=float, default=None, metavar="MPS2",
+                   help="cap the lateral acceleration of the turns, m/s^2 (default: the environment's cap, "
+                        "car 3, quadrotor 3; never above the vehicle's own limit)")
     s.add_argument("--end-when-aligned", action="store_true",
                    help="end each run once the INS heading sigma is below the aligned threshold")
     s.add_argument("--backend", choices=("local", "ray"), default="local",
@@ -63,7 +66,7 @@ def cmd_search(args: argparse.Namespace) -> int:
     out = search(args.scenario, budget_s=args.budget_s, trials=args.trials, seed=args.seed, n_seeds=args.seeds,
                  sets=args.set, weights=weights or None, backend=args.backend, jobs=args.jobs,
                  address=args.address, end_when_aligned=args.end_when_aligned, validate_seeds=args.validate_seeds,
-                 progress=progress)
+                 max_lateral_accel_mps2=args.max_lateral_accel, progress=progress)
     path = Path(args.out) if args.out else Path(f"{out['scenario']}-searched.toml")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(tomli_w.dumps(best_scenario_raw(out)), encoding="utf-8")

@@ -56,19 +56,37 @@ def import_optuna():
 
 @dataclass(frozen=True)
 class Limits:
-    """What the plan space allows for a vehicle (from the vehicle's own plan checks)."""
+    """What the plan space allows for a vehicle: the gymnasium environment's envelope
+    (:func:`~alignlab.envs.gym.task.action_limits`: the vehicle's own limits, the jerk limit, the
+    lateral-acceleration cap), so that a searched plan is one an agent could command."""
 
     kind: str
     max_speed_mps: float
     max_accel_mps2: float
     vehicle_options: dict
+    envelope: T.ActionLimits | None = None
+
+    def max_turn_rate_dps(self, speed_mps: float) -> float:
+        """The fastest turn from straight driving at ``speed_mps``, deg/s: the envelope's turn rate
+        (vehicle limit, lateral cap) and, as the environment allows from straight, the turn-rate step
+        and the lateral jerk over one second."""
+        e = self.envelope
+        top, _ = e.turn_rate_dps(speed_mps)
+        if speed_mps > 0:
+            top = min(top, e.yaw_step_dps, math.degrees(e.jerk_mps3 * 1.0 / speed_mps))
+        return top
 
 
-def vehicle_limits(sc: Scenario) -> Limits:
-    """The plan space of the scenario's vehicle: its top speed (at most 20 m/s) and acceleration."""
+def vehicle_limits(sc: Scenario, max_lateral_accel_mps2: float | None = None) -> Limits:
+    """The plan space of the scenario's vehicle: the environment's envelope with its default
+    primitive sizes (top speed car 15, boat 6, quadrotor 8 m/s), ``max_lateral_accel_mps2`` (None:
+    the environment's default cap) bounding the turns."""
     opts = {**sc.vehicle.model_dump(exclude={"kind"}), "physics_hz": sc.physics_hz}
-    lim = vehicle_class(sc.vehicle.kind).plan_limits(**opts)
-    return Limits(sc.vehicle.kind, min(lim.max_speed_mps, 20.0), lim.max_accel_mps2, opts)
+    vlim = vehicle_class(sc.vehicle.kind).plan_limits(**opts)
+    d = T.PRIMITIVE_DEFAULTS[sc.vehicle.kind]
+    env_lim, sizes, _ = T.action_limits(sc.vehicle.kind, vlim, T.PrimitiveSizes(
+        vlim.max_accel_mps2, d["turn_rate_dps"], d["max_speed_mps"]), 1.0, lateral_mps2=max_lateral_accel_mps2)
+    return Limits(sc.vehicle.kind, sizes.max_speed_mps, sizes.accel_mps2, opts, env_lim)
 
 
 def _feasible(lim: Limits, tables: list[dict]) -> bool:
@@ -80,18 +98,20 @@ def _feasible(lim: Limits, tables: list[dict]) -> bool:
 
 
 def max_turn_rate_dps(lim: Limits, speed_mps: float) -> float:
-    """The largest turn rate the vehicle accepts at ``speed_mps`` (bisection on its plan check), deg/s."""
-    acc = {"accelerate": {"to_speed_mps": speed_mps, "over_s": speed_mps / (0.9 * lim.max_accel_mps2)}}
-    lo, hi = 0.0, 60.0
-    if not _feasible(lim, [acc, {"turn": {"by_deg": 10.0, "rate_dps": 0.05}}]):
-        return 0.0
-    for _ in range(20):
-        mid = 0.5 * (lo + hi)
-        if _feasible(lim, [acc, {"turn": {"by_deg": 10.0, "rate_dps": mid}}]):
-            lo = mid
+    """The largest turn rate of the envelope at ``speed_mps`` (:meth:`Limits.max_turn_rate_dps`), deg/s."""
+    return lim.max_turn_rate_dps(speed_mps)
+
+
+def merge_holds(plan: list[dict]) -> list[dict]:
+    """``plan`` with consecutive holds (and consecutive cruises) merged into one."""
+    out: list[dict] = []
+    for m in plan:
+        k = next(iter(m))
+        if out and k in ("hold_s", "cruise_s") and k in out[-1]:
+            out[-1] = {k: _r(out[-1][k] + m[k])}
         else:
-            hi = mid
-    return lo
+            out.append(dict(m))
+    return out
 
 
 def _r(x: float, nd: int = 2) -> float:
@@ -120,8 +140,9 @@ def plan_from_params(p: Mapping[str, Any], lim: Limits, budget_s: float) -> list
                 plan.append({"accelerate": {"to_speed_mps": _r(v), "over_s": _r(t_acc)}})
                 t += t_acc
                 moving = True
-            if abs(p["turn_deg"]) >= 5.0 and p["turn_rate_frac"] > 0:
-                rate = _r(max(0.5, p["turn_rate_frac"] * max_turn_rate_dps(lim, v)), 3)
+            top = math.floor(max_turn_rate_dps(lim, v) * 1000) / 1000      # rounded down: inside the envelope
+            if abs(p["turn_deg"]) >= 5.0 and p["turn_rate_frac"] > 0 and top > 0:
+                rate = _r(min(top, max(0.5, p["turn_rate_frac"] * top)), 3)
                 plan.append({"turn": {"by_deg": _r(p["turn_deg"] * (1 if c % 2 == 0 else -1), 1),
                                       "rate_dps": rate}})
                 t += abs(p["turn_deg"]) / rate
@@ -138,7 +159,7 @@ def plan_from_params(p: Mapping[str, Any], lim: Limits, budget_s: float) -> list
                 break
     rest = max(1.0, budget_s - t)
     plan.append({"cruise_s": _r(rest)} if moving else {"hold_s": _r(rest)})
-    return plan
+    return merge_holds(plan)
 
 
 def suggest(trial, lim: Limits, budget_s: float) -> dict:
@@ -249,7 +270,7 @@ def search(scenario: str | Path | Mapping, *, budget_s: float = 120.0, trials: i
            n_seeds: int = 1, sets: Sequence[str] = (), weights: Mapping[str, float] | None = None,
            heading_ref_deg: float | None = None, aligned_sigma_deg: float | None = None,
            end_when_aligned: bool = False, backend: str = "local", jobs: int = 1, address: str | None = None,
-           validate_seeds: int = 0, top_k: int = 5,
+           validate_seeds: int = 0, top_k: int = 5, max_lateral_accel_mps2: float | None = None,
            progress: Callable[[int, float], None] | None = None) -> dict:
     """Search manoeuvre plans for ``scenario``; returns the best plan, its score and the baselines'.
 
@@ -285,7 +306,11 @@ def search(scenario: str | Path | Mapping, *, budget_s: float = 120.0, trials: i
                         heading_ref_deg=ref, aligned_sigma_deg=2.0 * ref if aligned_sigma_deg is None
                         else float(aligned_sigma_deg), end_when_aligned=bool(end_when_aligned),
                         seeds=tuple(int(seed) + i for i in range(n_seeds)))
-    lim = vehicle_limits(sc)
+    if max_lateral_accel_mps2 is not None and not (isinstance(max_lateral_accel_mps2, (int, float))
+                                                   and 0 < max_lateral_accel_mps2 <= 100):
+        raise ConfigError(f"--max-lateral-accel must be a number in (0, 100] m/s^2, got {max_lateral_accel_mps2!r}",
+                          "--max-lateral-accel")
+    lim = vehicle_limits(sc, max_lateral_accel_mps2)
     evaluate = _make_evaluator(backend, jobs, address)
     try:
         base = baseline_plans(lim, budget_s)
@@ -378,6 +403,7 @@ def best_scenario_raw(out: dict) -> dict:
     raw["description"] = (f"Best of {out['trials']} plans found by alignlab search (budget {out['budget_s']:g} s, "
                           f"return {b['return']:.4f}, |heading error| {b['abs_heading_error_deg']:.4g} deg)")
     raw["duration_s"] = out["budget_s"]
+    raw["seed"] = int(out["seeds"][0])         # the seed the search ran (its first), not the user's
     raw["manoeuvre"] = b["plan"]
     raw.pop("expect", None)
     return raw

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("optuna", reason="alignlab search needs optuna (the search extra)")
@@ -18,7 +19,15 @@ from alignlab.envs.cli.main import main  # noqa: E402
 from alignlab.envs.gym import task as T  # noqa: E402
 from alignlab.envs.gym.env import CarAlignEnv  # noqa: E402
 from alignlab.envs.scenario.schema import load_scenario  # noqa: E402
-from alignlab.envs.tools.search import SearchSetup, evaluate_plan, search  # noqa: E402
+from alignlab.envs.tools.search import (  # noqa: E402
+    SearchSetup,
+    best_scenario_raw,
+    evaluate_plan,
+    merge_holds,
+    plan_from_params,
+    search,
+    vehicle_limits,
+)
 from alignlab.models.errors import ConfigError  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -37,6 +46,10 @@ def test_mems_gnss_search_beats_holding_still_and_moves():
     assert best["abs_heading_error_deg"] < 5.0
     assert any("accelerate" in m or "turn" in m for m in best["plan"])
     assert best["return"] >= max(r["return"] for r in base.values()) - 1.0
+    lim = vehicle_limits(load_scenario(MEMS))
+    for p in [best["plan"], *(b["plan"] for b in base.values())]:
+        assert_in_envelope(p, lim)
+    assert best_scenario_raw(out)["seed"] == out["seeds"][0] == 0
 
 
 @pytest.mark.slow
@@ -56,7 +69,7 @@ def test_search_score_equals_the_environment_return():
     """A plan of 1 s primitives commanded through CarAlign-v0 and the same plan scored by the
     search (one scenario, the same seed) give the same reward terms."""
     env = CarAlignEnv(budget_s=20.0)
-    env.reset(seed=4)
+    env.reset(seed=4, options={"heading_deg": 30.0})      # the scenario's heading (the env draws one by default)
     acts = [0] * 4 + [2] * 6 + [5] * 3 + [1] * 2 + [3] * 5
     total = {"heading": 0.0, "time": 0.0, "distance": 0.0, "effort": 0.0}
     for a in acts:
@@ -118,3 +131,48 @@ def test_heading_reference_follows_the_sensors():
     assert T.heading_reference_deg(nav) == pytest.approx(max(0.01, ref), rel=1e-9)
     with pytest.raises(ConfigError, match="vehicle.kind"):
         search({"vehicle": {"kind": "bike"}}, budget_s=10.0, trials=1)
+
+
+def assert_in_envelope(plan: list[dict], lim) -> None:
+    """Every manoeuvre of ``plan`` within the environment's envelope: speed, acceleration, lateral
+    acceleration (the cap), the vehicle's own turn limits; no two consecutive holds."""
+    v = 0.0
+    env = lim.envelope
+    for i, m in enumerate(plan):
+        (k, x), = m.items()
+        if k == "hold_s":
+            assert i == 0 or "hold_s" not in plan[i - 1], plan
+            v = 0.0
+        elif k in ("accelerate", "decelerate"):
+            assert x["to_speed_mps"] <= lim.max_speed_mps + 1e-9
+            assert abs(x["to_speed_mps"] - v) / x["over_s"] <= lim.max_accel_mps2 + 1e-9, m
+            v = x["to_speed_mps"]
+        elif k == "turn":
+            assert v * np.radians(x["rate_dps"]) <= env.lateral_mps2 + 1e-9, (m, v)
+            assert x["rate_dps"] <= env.vehicle.max_turn_rate_dps(v)[0] + 1e-9
+
+
+@pytest.mark.parametrize("example", [MEMS, NAV])
+def test_plans_stay_in_the_envelope(example):
+    # the whole parameter space, sampled (no simulation): turns at most 3 m/s^2 sideways (the car's
+    # cap, well inside its 0.8 g), ramps at most 1.25 m/s^2, at most 15 m/s, holds merged
+    lim = vehicle_limits(load_scenario(example))
+    assert lim.max_speed_mps == 15.0 and lim.max_accel_mps2 == pytest.approx(1.25)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        p = {"hold0_s": rng.uniform(0, 60), "mode": rng.choice(["static", "move"]), "rotations": int(rng.integers(0, 3)),
+             "rotate_deg": float(rng.choice([90.0, 180.0, -180.0, 270.0])), "speed_mps": rng.uniform(1, 15),
+             "accel_s": rng.uniform(1, 30), "turn_deg": rng.uniform(-360, 360), "turn_rate_frac": rng.uniform(0.1, 1),
+             "cruise_s": rng.uniform(0, 40), "stop": bool(rng.integers(0, 2)), "hold1_s": rng.uniform(1, 40),
+             "cycles": int(rng.integers(1, 3))}
+        assert_in_envelope(plan_from_params(p, lim, 120.0), lim)
+    tight = vehicle_limits(load_scenario(example), max_lateral_accel_mps2=1.0)
+    assert tight.max_turn_rate_dps(14.8) == pytest.approx(np.degrees(1.0 / 14.8))      # 3.9 deg/s at 14.8 m/s
+
+
+def test_consecutive_holds_are_merged():
+    assert merge_holds([{"hold_s": 10.0}, {"hold_s": 5.5}, {"cruise_s": 1.0}, {"cruise_s": 2.0}, {"hold_s": 1.0}]) == \
+        [{"hold_s": 15.5}, {"cruise_s": 3.0}, {"hold_s": 1.0}]
+    lim = vehicle_limits(load_scenario(MEMS))
+    p = {"hold0_s": 30.0, "mode": "static", "rotations": 0, "rotate_deg": 90.0}
+    assert plan_from_params(p, lim, 120.0) == [{"hold_s": 120.0}]          # was hold 30 s, hold 90 s
