@@ -283,6 +283,12 @@ img0 = env.render()
 env.step(2); env.step(2)
 img = env.render()
 print("OK", img.shape, img.dtype, int(img.std() > 1), int(img0 is not img))
+# the camera frames the vehicle: it covers a good part of the middle of the picture
+mid = img[12:36, 16:48].astype(float)
+print("FRAMED", int(mid.std() > 5))
+from gymnasium.utils.env_checker import check_env
+check_env(CarAlignEnv(budget_s=3.0, render_mode="rgb_array", render_width=64, render_height=48))
+print("CHECKED")
 """
 
 
@@ -300,6 +306,7 @@ def test_render_rgb_array_with_egl():
         pytest.skip(f"no EGL on this machine: {p.stdout.strip()[:200]}")
     assert p.returncode == 0, p.stderr[-2000:]
     assert "OK (48, 64, 3) uint8 1 1" in p.stdout
+    assert "FRAMED 1" in p.stdout and "CHECKED" in p.stdout     # gymnasium's check_env with rendering
 
 
 @pytest.mark.slow

@@ -46,3 +46,22 @@ def test_ppo_smoke_training_is_reproducible(rl):
     assert res["cruise straight"]["distance_m"] > 10.0
     for r in res.values():
         assert np.isfinite(r["return"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", ["alignlab/CarAlign-v0", "alignlab/BoatAlign-v0", "alignlab/QuadAlign-v0"])
+@pytest.mark.parametrize("mode", ["discrete", "continuous"])
+def test_gymnasium_and_sb3_check_env_for_every_registered_variant(env_id, mode):
+    import warnings
+
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env as gym_check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = gym.make(env_id, budget_s=4.0, action_mode=mode)
+        assert env.spec.max_episode_steps == 120
+        gym_check_env(env.unwrapped, skip_render_check=True)
+        env.close()
+    sb3_check_env(gym.make(env_id, budget_s=4.0, action_mode=mode).unwrapped, warn=True)
