@@ -56,6 +56,8 @@ COMMANDS: dict[str, Command] = {
                       "alignlab.envs.cli.report:configure"),
     "init": Command("print a commented scenario for a vehicle kind (alignlab init car > my.toml)",
                     "alignlab.envs.cli.init:configure"),
+    "completion": Command("print a shell completion script (bash, zsh or tcsh; eval it or install it)",
+                          "alignlab.envs.cli.completion:configure"),
 }
 
 
@@ -70,10 +72,22 @@ def package_version() -> str:
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors and exit status 2."""
+    """argparse with one-line errors and exit status 2; :attr:`arguments` keeps the actions added (the
+    completion script reads them), :attr:`commands` the sub-parsers by name (the top-level parser's)."""
+
+    def __init__(self, *a, **k):
+        self.arguments: list[argparse.Action] = []
+        self.commands: dict[str, argparse.ArgumentParser] = {}
+        super().__init__(*a, **k)
+
+    def add_argument(self, *a, **k):  # noqa: D102
+        action = super().add_argument(*a, **k)
+        self.arguments.append(action)
+        return action
 
     def error(self, message: str):  # noqa: D102
-        self.exit(EXIT_BAD_INPUT, f"alignlab {self.prog.split()[-1]}: {message}\n")
+        # "alignlab: ..." for the top-level parser, "alignlab run: ..." for a command's (the prefix once)
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: {message}\n")
 
 
 def load_entry_point(entry_point: str):
@@ -82,8 +96,9 @@ def load_entry_point(entry_point: str):
     return getattr(importlib.import_module(module), name)
 
 
-def build_parser(command: str | None = None) -> argparse.ArgumentParser:
-    """The ``alignlab`` parser; only ``command``'s sub-parser is configured (its module imported).
+def build_parser(command: str | None = None, every: bool = False) -> argparse.ArgumentParser:
+    """The ``alignlab`` parser; only ``command``'s sub-parser is configured (its module imported), or
+    every command's with ``every`` (the shell completion script needs them all).
 
     Every sub-command is listed with its help, so the top-level usage, ``--help`` and the
     "invalid choice" error are those of the full parser.
@@ -94,7 +109,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, cmd in COMMANDS.items():
         sp = sub.add_parser(name, help=cmd.help)
-        if name == command:
+        p.commands[name] = sp
+        if every or name == command:
             load_entry_point(cmd.entry_point)(sp)
     return p
 
@@ -117,11 +133,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         _quiet_broken_pipe()
         return EXIT_BROKEN_PIPE
     except ConfigError as e:
-        print(f"alignlab {args.command}: {e}", file=sys.stderr)
+        print(prefixed(args.command, str(e)), file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("alignlab: interrupted", file=sys.stderr)
         return 130
+
+
+def prefixed(command: str, message: str) -> str:
+    """``alignlab COMMAND: message``, the prefix once: a message of a library function that already names the
+    command (``suite: ...``) is not prefixed twice (``alignlab suite: suite: ...``)."""
+    for head in (f"alignlab {command}: ", f"{command}: "):
+        if message.startswith(head):
+            message = message[len(head):]
+            break
+    return f"alignlab {command}: {message}"
 
 
 def _quiet_broken_pipe() -> None:

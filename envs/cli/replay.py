@@ -53,13 +53,14 @@ def human_summary(res: dict) -> str:
     """A replay result as text (``alignlab replay`` without ``--json``)."""
     f = res["final"]
     s = res["site"]
+    imu = res["sensors"]["imu"]
     lines = [f"replay {res['source']} ({res['format']}, axes {res['axes']})  method {res['method']}  "
-             f"window {res['imu']['window_s'][0]:.2f}-{res['imu']['window_s'][1]:.2f} s  "
-             f"grade {res['imu']['grade']}  lat {s['lat_deg']:.6f} deg ({s['source']})"]
-    for k in ("heading", "roll", "pitch"):
+             f"window {imu['window_s'][0]:.2f}-{imu['window_s'][1]:.2f} s  "
+             f"grade {imu['grade']}  lat {s['lat_deg']:.6f} deg ({s['source']})"]
+    for k in ("heading", "roll", "pitch"):   # right-aligned columns, as alignlab run's summary
         v, sg = f[k + "_deg"], f[k + "_sigma_deg"]
-        lines.append(f"  {k:8s} {'n/a' if v is None else f'{v:.4f}'} deg   sigma "
-                     f"{'n/a' if sg is None else f'{sg:.4f}'} deg")
+        lines.append(f"  {k:8s} {'n/a' if v is None else f'{v:.4f}':>9} deg   sigma "
+                     f"{'n/a' if sg is None else f'{sg:.4f}':>8} deg")
     lines += verdict_lines(f)
     h = res.get("header_attitude")
     if h is not None:

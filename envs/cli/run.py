@@ -146,8 +146,13 @@ def _run_logged(sc: Scenario, log_path: Path, progress, draw: int | None = None,
     return res
 
 
-def _fmt(v, nd=4) -> str:
-    return "n/a" if v is None else f"{v:.{nd}f}"
+def _fmt(v, nd=4, spec: str = "") -> str:
+    return "n/a" if v is None else f"{v:{spec}.{nd}f}"
+
+
+def _col(v, width: int, sign: bool = False) -> str:
+    """A number right-aligned in ``width`` characters (4 decimals, a sign when ``sign``); n/a likewise."""
+    return f"{_fmt(v, 4, '+' if sign else ''):>{width}}"
 
 
 def human_summary(res: dict) -> str:
@@ -157,13 +162,14 @@ def human_summary(res: dict) -> str:
     frame = res.get("frame")
     if frame and frame.get("name") != "nwu":
         lines.append(f"  frame {frame['name']} ({frame['navigation']}, body {frame['body']}): {frame['angles']}")
+    # fixed-width, right-aligned columns: the decimal points of the three angles line up
     for k in ("heading", "roll", "pitch"):
-        lines.append(f"  {k:8s} {_fmt(f.get(k + '_deg'))} deg   error {_fmt(f[k + '_error_deg'])} deg   "
-                     f"sigma {_fmt(f[k + '_sigma_deg'])} deg")
+        lines.append(f"  {k:8s} {_col(f.get(k + '_deg'), 9)} deg   error {_col(f[k + '_error_deg'], 9, True)} deg   "
+                     f"sigma {_col(f[k + '_sigma_deg'], 8)} deg")
     if f.get("velocity_error_mps") is not None:
-        lines.append(f"  velocity error {_fmt(f['velocity_error_mps'])} m/s")
+        lines.append(f"  {'velocity':8s} error {_col(f['velocity_error_mps'], 9)} m/s")
     if f.get("position_error_m") is not None:
-        lines.append(f"  position error {_fmt(f['position_error_m'], 3)} m")
+        lines.append(f"  {'position':8s} error {_col(f['position_error_m'], 9)} m")
     lines += verdict_lines(f)
     filled = (res.get("sensors", {}).get("gnss") or {}).get("preset_filled")
     if filled:
@@ -174,7 +180,7 @@ def human_summary(res: dict) -> str:
         lines.append(f"  Monte Carlo: {s['runs']} runs")
         for k in ("heading_error_deg", "roll_error_deg", "pitch_error_deg"):
             if s.get(k):
-                lines.append(f"    {k:20s} mean {s[k]['mean']:+.4f}  std {s[k]['std']:.4f}  rms {s[k]['rms']:.4f}")
+                lines.append(f"    {k:20s} mean {s[k]['mean']:+9.4f}  std {s[k]['std']:8.4f}  rms {s[k]['rms']:8.4f}")
         if s.get("heading_within_3sigma_fraction") is not None:
             lines.append(f"    |heading error| <= 3 sigma in {100 * s['heading_within_3sigma_fraction']:.0f}% of runs")
         failed = res.get("monte_carlo", {}).get("failed_draws")

@@ -118,6 +118,12 @@ def _aid_block(aid: dict, lo: float, hi: float) -> Any:
     return SimpleNamespace(**aid["scalars"], **{k: v[sel] for k, v in f.items()})
 
 
+def _samples_in(aid: dict, lo: float, hi: float) -> int:
+    """The samples of a recorded aid in the processed window ``(lo, hi]`` (s)."""
+    t = np.asarray(aid["fields"]["t_s"], dtype=float)
+    return int(np.count_nonzero((t > lo) & (t <= hi)))
+
+
 def _angles(est: Any) -> dict[str, float | None]:
     """A replay's row: each angle (heading in [0, 360)) and its sigma, deg; None where not estimated."""
     row: dict[str, float | None] = {}
@@ -187,12 +193,16 @@ def replay(rec: Recording, strategy: str | None = None, *, lat_deg: float | None
         final["t_s"] = float(t[-1])
         final.update(time_to_sigma_fields(tl))
         final.update(verdict_fields(feed.estimate))
+        imu = {"rate_hz": rec.rate_hz, "samples": int(len(t)), "grade": grade_used,
+               "window_s": [float(t[0] - 1.0 / rec.rate_hz - rec.t_begin_s), float(t[-1] - rec.t_begin_s)]}
+        lo = float(rec.t_s[idx[0] - 1]) if idx[0] > 0 else rec.t_begin_s
+        sensors = {"imu": imu, **{name: {"samples": _samples_in(a, lo, float(t[-1]))} for name, a in rec.aids.items()}}
+        # the keys of a run's JSON: ``run`` (a replay is one run, index 0) and ``sensors``; ``imu`` is kept as an
+        # alias of ``sensors.imu`` (the same object: older readers of replay --json used it; README "replay --json")
         res = {
-            "scenario": rec.scenario_name or Path(rec.path).stem, "seed": rec.seed, "method": method,
+            "scenario": rec.scenario_name or Path(rec.path).stem, "seed": rec.seed, "run": 0, "method": method,
             "source": rec.path, "format": rec.format, "axes": letters, "site": site,
-            "imu": {"rate_hz": rec.rate_hz, "samples": int(len(t)), "grade": grade_used,
-                    "window_s": [float(t[0] - 1.0 / rec.rate_hz - rec.t_begin_s), float(t[-1] - rec.t_begin_s)]},
-            "final": final, "timeline": tl,
+            "sensors": sensors, "imu": imu, "final": final, "timeline": tl,
         }
         if rec.header_attitude is not None:
             h = dict(rec.header_attitude)

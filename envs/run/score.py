@@ -142,14 +142,19 @@ def time_to_sigma_fields(timeline: Mapping[str, Sequence]) -> dict[str, float | 
 
 
 def stats(finals: list[dict]) -> dict:
-    """mean, std, rms of each final error, and the fraction of runs with |heading error| <= 3 sigma."""
+    """mean, std, rms of each final error, and the fraction of runs with |heading error| <= 3 sigma.
+
+    ``std`` and ``rms`` are both population values over the ``n`` draws (divide by ``n``), so
+    ``rms**2 == mean**2 + std**2`` exactly; ``std_sample`` is the sample standard deviation (divide by
+    ``n - 1``, the unbiased variance estimate; 0 for one draw).  README "JSON extensions"."""
     out: dict = {"runs": len(finals)}
     for k in ERROR_KEYS:
         v = np.array([f[k] for f in finals if f.get(k) is not None], dtype=float)
         if len(v) == 0:
             out[k] = None
             continue
-        out[k] = {"mean": float(np.mean(v)), "std": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0,
+        out[k] = {"mean": float(np.mean(v)), "std": float(np.std(v)),
+                  "std_sample": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0,
                   "rms": float(np.sqrt(np.mean(v * v))), "n": int(len(v))}
     pairs = [(f["heading_error_deg"], f["heading_sigma_deg"]) for f in finals
              if f.get("heading_error_deg") is not None and f.get("heading_sigma_deg") is not None]

@@ -65,7 +65,7 @@ def test_every_entry_point_configures_its_parser(name):
 def _minimal_args(name: str) -> list[str]:
     return {"run": ["s.toml"], "review": ["a.mcap"], "rerun": ["a.mcap"], "replay": ["a.imu"], "budget": ["s.toml"],
             "suite": ["paper"], "recommend": ["s.toml"], "search": ["s.toml"], "list": ["grades"], "report": ["a.mcap", "-o", "r.html"],
-            "init": ["car"]}.get(name, [])
+            "init": ["car"], "completion": ["bash"]}.get(name, [])
 
 
 def test_unknown_command_lists_every_command(capsys):
@@ -73,5 +73,5 @@ def test_unknown_command_lists_every_command(capsys):
         main(["bogus"])
     assert e.value.code == 2
     err = capsys.readouterr().err
-    assert err.startswith("alignlab alignlab: argument command: invalid choice: 'bogus'")
+    assert err.startswith("alignlab: argument command: invalid choice: 'bogus'")   # the prefix once
     assert all(f"'{n}'" in err for n in COMMANDS)
