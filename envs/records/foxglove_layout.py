@@ -5,6 +5,7 @@ topics the log has (:func:`layout_for`): a 3D panel following the vehicle (truth
 estimate ``base_link_estimate``, the sensor frames of ``/frames``), a map with the GNSS fixes, the true and
 the estimated positions, one plot per angle of its error with the +-3 sigma envelope
 (``/estimate/attitude.<angle>_3sigma_deg`` and its ``@negative``), a plot of the one-sigma convergence,
+one plot per aid of the filter's innovations with +-3 predicted sigma (``/estimate/innovations/<kind>``),
 and the events and the final result.  docs/foxglove.md says what each panel shows.
 """
 
@@ -20,6 +21,8 @@ _3D, _MAP, _SIGMA, _EVENTS, _RESULT = "3D!alignlab", "Map!alignlab", "Plot!sigma
     "RawMessages!result"
 _ANGLES = ("heading", "roll", "pitch")
 _COLOURS = {"error": "#1f77b4", "plus": "#d62728", "minus": "#d62728"}
+#: one colour per component of an innovation (its +-3 sigma lines in the same colour)
+_COMPONENT_COLOURS = ("#1f77b4", "#2ca02c", "#9467bd")
 
 
 def _plot(title: str, paths: list[tuple[str, str, str | None]]) -> dict:
@@ -68,6 +71,18 @@ def layout_for(topics: Iterable[str]) -> dict:
         config[_SIGMA] = _plot("one-sigma convergence (deg)",
                                [(f"{a}.{angle}_sigma_deg", f"{angle} sigma", None) for angle in _ANGLES])
         tiles.append(_SIGMA)
+    for topic in innovation_topics(have):
+        kind = topic.rsplit("/", 1)[1].replace("_", "-")
+        unit = rec.INNOVATION_UNITS.get(kind, "")
+        paths = []
+        for i in range(rec.INNOVATION_DIMS.get(kind, 1)):
+            c = _COMPONENT_COLOURS[i % len(_COMPONENT_COLOURS)]
+            paths += [(f"{topic}.z[{i}]", f"z[{i}]", c), (f"{topic}.sigma3[{i}]", f"+3 sigma[{i}]", c),
+                      (f"{topic}.sigma3[{i}].@negative", f"-3 sigma[{i}]", c)]
+        pid = f"Plot!innovation_{topic.rsplit('/', 1)[1]}"
+        config[pid] = _plot(f"{kind} innovation with +-3 predicted sigma ({unit})" if unit else
+                            f"{kind} innovation with +-3 predicted sigma", paths)
+        tiles.append(pid)
     if rec.TOPIC_EVENTS in have:
         config[_EVENTS] = {"topicPath": rec.TOPIC_EVENTS, "diffEnabled": False, "diffMethod": "custom",
                            "diffTopicPath": "", "showFullMessageForDiff": False, "expansion": "all"}
@@ -78,6 +93,11 @@ def layout_for(topics: Iterable[str]) -> dict:
         tiles.append(_RESULT)
     return {"configById": config, "globalVariables": {}, "userNodes": {}, "playbackConfig": {"speed": 1.0},
             "layout": _mosaic(tiles)}
+
+
+def innovation_topics(topics: Iterable[str]) -> list[str]:
+    """The innovation topics (``/estimate/innovations/<kind>``) among ``topics``, sorted."""
+    return sorted(t for t in topics if t.startswith(rec.TOPIC_INNOVATIONS + "/"))
 
 
 def _mosaic(tiles: list[str]) -> dict | str | None:

@@ -75,6 +75,32 @@ def summarize_contents(c: LogContents) -> dict:
     out["expect_failures"] = list((res.get("expect") or {}).get("failures") or [])
     out["normalized_error"] = normalized_errors(f)
     out["beyond_3sigma"] = [a for a, z in out["normalized_error"].items() if z is not None and abs(z) > 3.0]
+    out["innovations"] = innovation_summary(c)
+    return out
+
+
+def innovation_summary(c: LogContents) -> dict[str, dict]:
+    """Per aid (``/estimate/innovations/<kind>``) the filter's innovations: ``count``, ``accepted``, ``unit``,
+    ``normalized_rms`` (per component, RMS of z / sigma over the accepted ones: about 1 for a consistent
+    filter), ``beyond_3sigma_fraction`` (accepted components with |z| > 3 sigma), ``nis_mean`` and ``dof`` (the
+    mean NIS of the gated ones and its expectation, the number of components)."""
+    out: dict[str, dict] = {}
+    for topic in sorted(t for t in c.by_topic() if t.startswith(rec.TOPIC_INNOVATIONS + "/")):
+        msgs = c.messages(topic)
+        if not msgs:
+            continue
+        kind = str(msgs[0].get("kind", topic.rsplit("/", 1)[1]))
+        acc = [m for m in msgs if m.get("accepted")]
+        zn = np.array([[np.nan if v is None else v for v in m["normalized"]] for m in acc], dtype=float) \
+            if acc else np.zeros((0, len(msgs[0]["normalized"])))
+        nis = np.array([m["nis"] for m in msgs if m.get("nis") is not None], dtype=float)
+        with np.errstate(invalid="ignore"):
+            rms = [_num(np.sqrt(np.nanmean(zn[:, i] ** 2))) if len(zn) else None for i in range(zn.shape[1])]
+        finite = zn[np.isfinite(zn)]
+        out[kind] = {"topic": topic, "unit": msgs[0].get("unit", ""), "count": len(msgs), "accepted": len(acc),
+                     "normalized_rms": rms, "dof": int(zn.shape[1]),
+                     "beyond_3sigma_fraction": float(np.mean(np.abs(finite) > 3.0)) if finite.size else None,
+                     "nis_mean": float(np.mean(nis)) if nis.size else None}
     return out
 
 
@@ -181,6 +207,15 @@ def format_summary(summary: dict) -> str:
                         lines.append(f"    {k.rsplit('_', 1)[0].replace('_', ' ')} {_fmt(f[k], '.4f')} {unit}")
             else:
                 lines.append("  final: no result recorded")
+            inn = s.get("innovations") or {}
+            if inn:
+                lines.append("  innovations (accepted; z / predicted sigma, about 1 when the filter is consistent):")
+                kw = max(len(k) for k in inn)
+                for k, v in inn.items():
+                    rms = " ".join(_fmt(x, "5.2f") for x in v["normalized_rms"])
+                    lines.append(f"    {k:<{kw}}  {v['accepted']:>6} of {v['count']:<6} normalised RMS {rms}   "
+                                 f"NIS mean {_fmt(v['nis_mean'], '.2f')} (expected {v['dof']})   "
+                                 f"beyond 3 sigma {_fmt(None if v['beyond_3sigma_fraction'] is None else 100 * v['beyond_3sigma_fraction'], '.1f')}%")
             tta = s["time_to_accuracy"]
             lines.append("  time to accuracy: " + ("n/a (no heading sigma recorded)" if tta is None else ", ".join(
                 f"heading sigma < {thr:g} deg " + (f"at {v:.2f} s" if v is not None else "never")

@@ -25,6 +25,8 @@ topic                    schema                       content
                                                       position
 /estimate/transform      foxglove.FrameTransform      ``nwu`` -> ``base_link_estimate`` (same)
 /estimate/fix            foxglove.LocationFix         when the estimate has lat/lon/h; covariance from its sigma
+/estimate/innovations/K  alignlab.Innovation          a filter's measurements of kind K (``gnss_position``, ``zupt``
+                                                      ...): innovation, its predicted sigma, NIS, accepted
 /frames                  foxglove.FrameTransform      static: ``world`` (ENU) -> ``nwu``, ``base_link`` -> ``imu``
                                                       and each sensor site (``gnss``, ``antenna1`` ...)
 /events                  alignlab.Event               ``t_s``, ``kind``, ``text``, ``fields``
@@ -223,6 +225,33 @@ EVENT_SCHEMA: dict = {
                    "text": {"type": "string", "description": "human-readable description"},
                    "fields": {"type": "object", "description": "kind-specific values, units in the key names"}},
     "required": ["t_s", "kind", "text", "fields"], "additionalProperties": False,
+}
+#: the prefix of the innovation topics: ``/estimate/innovations/<kind>``, the kind with ``_`` for ``-``
+TOPIC_INNOVATIONS = "/estimate/innovations"
+#: the unit of each measurement kind's innovation (the filter's SI units; estimator/nav/measurements.py)
+INNOVATION_UNITS = {"gnss-position": "m", "gnss-velocity": "m/s", "zupt": "m/s", "zaru": "rad/s",
+                    "still-vertical-rate": "rad/s", "odometer": "m/s", "nhc": "m/s", "dvl": "m/s",
+                    "dual-antenna": "rad", "magnetometer": "rad"}
+#: the components of each kind (the layout's plot paths ``z[0]`` ...); a kind not listed has one
+INNOVATION_DIMS = {"gnss-position": 3, "gnss-velocity": 3, "zupt": 3, "zaru": 3, "dvl": 3, "nhc": 2}
+_NUM_ARRAY = {"type": "array", "items": {"type": ["number", "null"]}}
+INNOVATION_SCHEMA: dict = {
+    "title": "alignlab.Innovation", "type": "object",
+    "description": "One measurement as the filter saw it before its update: the innovation z = predicted minus "
+                   "measured and its predicted one-sigma sqrt(diag(S)), S = H P H^T + R, per component, in `unit`",
+    "properties": {
+        "t_s": {"type": "number", "description": "simulated time of the update, s"},
+        "kind": {"type": "string", "description": "the measurement kind (gnss-position, zupt, odometer ...)"},
+        "unit": {"type": "string", "description": "unit of z and the sigmas (m, m/s, rad, rad/s)"},
+        "z": {**_NUM_ARRAY, "description": "innovation, predicted minus measured, per component"},
+        "sigma": {**_NUM_ARRAY, "description": "predicted one-sigma of z, sqrt(diag(H P H^T + R))"},
+        "sigma3": {**_NUM_ARRAY, "description": "three times sigma (the plot's envelope)"},
+        "normalized": {**_NUM_ARRAY, "description": "z / sigma per component (about N(0, 1) for a consistent filter)"},
+        "nis": {"type": ["number", "null"], "description": "z^T S^-1 z (null when the update was not gated)"},
+        "accepted": {"type": "boolean", "description": "applied (false: refused by the chi-square gate)"},
+    },
+    "required": ["t_s", "kind", "unit", "z", "sigma", "sigma3", "normalized", "nis", "accepted"],
+    "additionalProperties": False,
 }
 _NUM = {"type": ["number", "null"]}
 
@@ -890,6 +919,32 @@ class RunRecorder:
         self._write_pose(TOPIC_ESTIMATE_POSE, TOPIC_ESTIMATE_TRANSFORM, ESTIMATE_BODY_FRAME, ns, pos,
                          dcm_to_quat(C.astype(float)))
 
+    def innovations(self, items: Any) -> None:
+        """Record filter innovations (:class:`~alignlab.estimator.nav.filter.Innovation`-like rows: ``t_s``,
+        ``kind``, ``z``, ``sigma``, ``nis``, ``accepted``) on ``/estimate/innovations/<kind>`` (one topic per
+        aid, ``-`` written ``_``; :data:`INNOVATION_SCHEMA`), each kind in time order."""
+        self._check_open()
+        by_kind: dict[str, list] = {}
+        for it in items:
+            by_kind.setdefault(str(it.kind), []).append(it)
+        for kind, rows in by_kind.items():
+            rows.sort(key=lambda r: float(r.t_s))
+            topic = f"{TOPIC_INNOVATIONS}/{kind.replace('-', '_')}"
+            cid = self._fixed_channel(topic, "alignlab.Innovation", INNOVATION_SCHEMA)
+            payloads = []
+            for r in rows:
+                z = np.asarray(r.z, dtype=float).reshape(-1)
+                sg = np.asarray(r.sigma, dtype=float).reshape(-1)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    zn = np.where(sg > 0, z / sg, np.nan)
+                nis = float(r.nis)
+                payloads.append(json.dumps({
+                    "t_s": float(r.t_s), "kind": kind, "unit": INNOVATION_UNITS.get(kind, ""),
+                    "z": _finite_list(z), "sigma": _finite_list(sg), "sigma3": _finite_list(3.0 * sg),
+                    "normalized": _finite_list(zn), "nis": nis if math.isfinite(nis) else None,
+                    "accepted": bool(r.accepted)}, separators=(",", ":"), allow_nan=False).encode())
+            self._write(cid, self._ns(np.array([float(r.t_s) for r in rows])), payloads)
+
     def _fixed_layout(self, topic: str, tree: dict, schema: dict) -> _Layout:
         entry = self._layouts.get((topic, "fixed"))
         if entry is None:
@@ -950,6 +1005,11 @@ def _ns(t_s: NDArray) -> list[int]:
     if len(t) and (t[0] < 0 or not np.isfinite(t).all()):
         raise ValueError(f"message times must be finite and >= 0 s, got {t[0]!r}...")
     return np.round(t * 1e9).astype(np.int64).tolist()
+
+
+def _finite_list(a: NDArray) -> list:
+    """``a`` as a JSON list, non-finite values as None (JSON has no NaN)."""
+    return [float(x) if math.isfinite(x) else None for x in a.tolist()]
 
 
 def _state_row(tree: dict, C: NDArray | None, i: int) -> dict:

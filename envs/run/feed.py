@@ -5,8 +5,8 @@ measurements of the same window, ``process`` then ``estimate()`` after each
 (:mod:`alignlab.estimator.alignment.strategies`).  :class:`Feed` does exactly that, scores the
 estimate with the caller's function (against the truth in a run, as plain angles in a replay),
 appends the row to the timeline (one entry per block: 1 Hz with the default 1 s blocks) and,
-with a recorder, writes the block to the MCAP log (truth, IMU, sensors, estimate, end of
-block).  :class:`~alignlab.envs.run.runner.Run` and :func:`alignlab.envs.replay.replay.replay`
+with a recorder, writes the block to the MCAP log (truth, IMU, sensors, estimate, the filter's
+innovations of the block, end of block).  :class:`~alignlab.envs.run.runner.Run` and :func:`alignlab.envs.replay.replay.replay`
 both go through it, so a recording replayed through a strategy is fed the way the simulation
 fed it.
 """
@@ -58,6 +58,8 @@ class Feed:
         self.timeline: dict[str, list] = {"t_s": [], **{k: [] for k in keys}}
         self.estimate: Any = None
         self.row: dict | None = None
+        self._filter: Any = None      # the strategy's filter whose innovations were last recorded ...
+        self._seen = 0                # ... and how many of them
 
     def step(self, imu: ImuBlock, aids: Mapping[str, Any], t_end_s: float, score: Callable[[Any], dict],
              truth: TruthChunk | None = None) -> dict:
@@ -94,7 +96,23 @@ class Feed:
             for name, b in aids.items():
                 rec.sensor(name, b)
             rec.estimate(est, row if self.record_scores else None)
+            innovations = self._new_innovations()
+            if innovations and hasattr(rec, "innovations"):
+                rec.innovations(innovations)
             rec.end_block(float(t_end_s))
             self.timers["record"] += clock() - t1
         self.estimate, self.row = est, row
         return row
+
+    def _new_innovations(self) -> list:
+        """The innovations the strategy's filter (its public ``filter``, an
+        :class:`~alignlab.estimator.nav.filter.InsFilter`; static strategies have none) made since the last
+        block."""
+        f = getattr(self.strategy, "filter", None)
+        if f is None or not hasattr(f, "innovations_since"):
+            return []
+        if f is not self._filter:                  # a new filter (the fine phase started): from its first
+            self._filter, self._seen = f, 0
+        out = f.innovations_since(self._seen)
+        self._seen = f.innovation_count
+        return out

@@ -71,6 +71,8 @@ public :meth:`~alignlab.estimator.nav.strapdown.Strapdown.correct`) and reset to
 (closed loop).  Before any update the normalised innovation squared ``z^T S^-1 z`` is
 compared with the chi-square quantile of ``gate_probability`` for ``len(z)`` degrees of
 freedom; a rejected measurement is not applied and is recorded (:attr:`InsFilter.rejections`).
+Every measurement offered, applied or not, is kept with its predicted one-sigma ``sqrt(diag(S))``
+(:attr:`InsFilter.innovations`, :class:`Innovation`; the logs' ``/estimate/innovations/<kind>`` topics).
 
 Consistency monitor
 -------------------
@@ -118,6 +120,8 @@ GM_SIGMA_PER_INSTABILITY = 1.0760
 GYRO_ARW_FLOOR_RPSS = 3e-5 * math.pi / 180.0 / 60.0  # 3e-5 deg/sqrt(h) in rad/sqrt(s)
 ACCEL_VRW_FLOOR_MPSPS = 0.5e-6 * 9.80665  # 0.5 ug/sqrt(Hz) in m/s/sqrt(s)
 
+#: innovations the filter keeps (:attr:`InsFilter.innovations`): a reader each ~1 s block needs far fewer
+INNOVATION_HISTORY = 4096
 #: measurements of one kind in the NIS consistency window
 NIS_WINDOW = 50
 #: the window's NIS sum beyond this chi-square quantile is a warning (over-confident filter) ...
@@ -216,6 +220,27 @@ class ProcessNoise:
         k_a = GM_SIGMA_PER_INSTABILITY * math.sqrt(2.0 / tau_a)
         return cls(max(e.gyro_arw_rpss, GYRO_ARW_FLOOR_RPSS), max(e.accel_vrw_mpsps, ACCEL_VRW_FLOOR_MPSPS),
                    k_g * e.gyro_bias_instability_rps, k_a * e.accel_bias_instability_mps2)
+
+
+class Innovation(NamedTuple):
+    """One gated (or ungated) measurement as the filter saw it before its update (:attr:`InsFilter.innovations`).
+
+    Attributes
+    ----------
+    t_s : s -- the filter time of the update
+    kind : str -- the measurement's kind (``gnss-position``, ``zupt`` ...)
+    z : (m,) innovation, predicted minus measured, in the measurement's units
+    sigma : (m,) its predicted one-sigma, ``sqrt(diag(S))`` with ``S = H P H^T + R``
+    nis : float -- ``z^T S^-1 z`` (nan when not gated)
+    accepted : bool -- applied (False: refused by the gate, or with a joint measurement)
+    """
+
+    t_s: float
+    kind: str
+    z: NDArray
+    sigma: NDArray
+    nis: float
+    accepted: bool
 
 
 @dataclass
@@ -540,6 +565,11 @@ class InsFilter:
         self._chi2: dict[int, float] = {}
         self.rejections: list[Rejection] = []
         self.updates: dict[str, int] = {}
+        #: the last :data:`INNOVATION_HISTORY` measurements offered to :meth:`update_stack`, in order (the
+        #: logs' innovation topics); :attr:`innovation_count` counts them all, so a reader that comes back
+        #: takes the ``innovation_count - seen`` newest (:meth:`innovations_since`)
+        self.innovations: deque[Innovation] = deque(maxlen=INNOVATION_HISTORY)
+        self.innovation_count = 0
         #: consistency warnings and re-initialisations, one short line each (see the module docstring)
         self.warnings: list[str] = []
         self._nis_win: dict[str, deque] = {}
@@ -714,8 +744,9 @@ class InsFilter:
             i += k
         ok = [True] * len(items)
         nises: list[tuple[float, int]] = []
+        S = H @ P @ H.T + R
+        sig = np.sqrt(np.maximum(np.diag(S), 0.0))
         if gate:
-            S = H @ P @ H.T + R
             i = 0
             for j, (it, k) in enumerate(zip(items, sizes, strict=True)):
                 zi = z[i:i + k]
@@ -732,7 +763,9 @@ class InsFilter:
                         self.rejections.append(Rejection(self.t_s, it[0], float("nan"), float("nan")))
                 for it, (nis, k) in zip(items, nises, strict=True):
                     self._monitor(it[0], nis, k, False)
+                self._record_innovations(items, sizes, z, sig, nises, [False] * len(items))
                 return [False] * len(items)
+            self._record_innovations(items, sizes, z, sig, nises, ok)
             for it, o, (nis, k) in zip(items, ok, nises, strict=True):
                 self._monitor(it[0], nis, k, o)
             if not all(ok):
@@ -741,6 +774,8 @@ class InsFilter:
                     return ok
                 z, H, R = z[keep], H[keep], R[np.ix_(keep, keep)]
                 m = len(z)
+        if not gate:
+            self._record_innovations(items, sizes, z, sig, [(float("nan"), k) for k in sizes], ok)
         for it, o in zip(items, ok, strict=True):
             if o:
                 self.updates[it[0]] = self.updates.get(it[0], 0) + 1
@@ -752,6 +787,20 @@ class InsFilter:
         self.P = 0.5 * (P + P.T)
         self.correct(kf.x[:, 0])
         return ok
+
+    def _record_innovations(self, items, sizes, z, sig, nises, ok) -> None:
+        i = 0
+        for it, k, (nis, _k), o in zip(items, sizes, nises, ok, strict=True):
+            self.innovations.append(Innovation(self.t_s, it[0], z[i:i + k].copy(), sig[i:i + k].copy(), nis, o))
+            i += k
+        self.innovation_count += len(items)
+
+    def innovations_since(self, seen: int) -> list[Innovation]:
+        """The innovations after the first ``seen`` (those of :attr:`innovation_count` beyond it that the
+        history still holds, oldest first)."""
+        n = min(max(self.innovation_count - int(seen), 0), len(self.innovations))
+        dq = self.innovations
+        return [dq[-j] for j in range(n, 0, -1)]
 
     def correct(self, dx: NDArray) -> None:
         """Remove an estimated error ``dx`` (n,) from the nominal state and the estimates (closed loop):

@@ -148,7 +148,47 @@ def test_foxglove_layout_names_only_topics_of_the_log(logs, name, tmp_path, caps
     panels = set(layout["configById"])
     assert {"3D!alignlab", "Plot!heading", "Plot!sigma"} <= panels
     assert ("Map!alignlab" in panels) == (name == "gnss" or "/truth/fix" in topics)
+    innovation_panels = {p for p in panels if p.startswith("Plot!innovation_")}     # one per aid of the log
+    assert len(innovation_panels) == len({t for t in topics if t.startswith(rec.TOPIC_INNOVATIONS + "/")})
+    assert ("Plot!innovation_gnss_position" in panels) == (name == "gnss")
     # every panel of the mosaic is configured
     def leaves(node):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
     assert sorted(leaves(layout["layout"])) == sorted(panels)
+
+
+def test_innovations_on_a_topic_per_aid(logs, capsys):
+    """The filter's innovations and their predicted sigma, one topic per aid (plain mcap reader)."""
+    schemas, channels, msgs, _meta = _read(logs["gnss"])
+    topics = {t for t, _sid in channels.values() if t.startswith(rec.TOPIC_INNOVATIONS + "/")}
+    assert f"{rec.TOPIC_INNOVATIONS}/gnss_position" in topics
+    assert all(schemas[sid][0] == "alignlab.Innovation" for t, sid in channels.values() if t in topics)
+    gnss = load_scenario(RUNS["gnss"][0]).aiding["gnss"]
+    by_topic = defaultdict(list)
+    for topic, t, m in msgs:
+        if topic in topics:
+            by_topic[topic].append((t, m))
+    for topic, rows in by_topic.items():
+        kind = rows[0][1]["kind"]
+        assert topic.endswith("/" + kind.replace("-", "_")) and all(m["kind"] == kind for _t, m in rows)
+        assert [t for t, _m in rows] == sorted(t for t, _m in rows)                   # in time order
+        for _t, m in rows:
+            assert len(m["z"]) == len(m["sigma"]) == rec.INNOVATION_DIMS.get(kind, 1)
+            assert m["sigma3"] == pytest.approx([3 * s for s in m["sigma"]])
+            assert m["normalized"] == pytest.approx([z / s for z, s in zip(m["z"], m["sigma"], strict=True)])
+            assert m["nis"] is None or m["nis"] >= 0
+    # S = H P H^T + R: the predicted sigma of a position fix is at least the receiver's own sigma
+    pos = [m for _t, m in by_topic[f"{rec.TOPIC_INNOVATIONS}/gnss_position"]]
+    h = float(gnss.horizontal_sigma_m)
+    assert all(m["sigma"][0] >= h * (1 - 1e-9) and m["sigma"][1] >= h * (1 - 1e-9) for m in pos)
+    assert pos[-1]["sigma"][0] < 3 * h                                              # and P has converged
+    nis = [m["nis"] for m in pos]
+    assert 0.5 < sum(nis) / len(nis) < 6.0                                           # about its 3 dof
+    _s, _c, level_msgs, _m = _read(logs["level"])                                    # a static method: no filter
+    assert not any(t.startswith(rec.TOPIC_INNOVATIONS) for t, _x, _y in level_msgs)
+    # review shows them
+    assert main(["review", str(logs["gnss"]), "--json"]) == 0
+    inn = json.loads(capsys.readouterr().out)["logs"][0]["innovations"]
+    assert inn["gnss-position"]["count"] == len(pos) and inn["gnss-position"]["dof"] == 3
+    assert main(["review", str(logs["gnss"])]) == 0
+    assert "gnss-position" in capsys.readouterr().out.split("innovations", 1)[1]
