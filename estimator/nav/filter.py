@@ -222,7 +222,8 @@ class ProcessNoise:
                    k_g * e.gyro_bias_instability_rps, k_a * e.accel_bias_instability_mps2)
 
 
-class Innovation(NamedTuple):
+@dataclass(frozen=True, slots=True)
+class Innovation:
     """One gated (or ungated) measurement as the filter saw it before its update (:attr:`InsFilter.innovations`).
 
     Attributes
