@@ -17,6 +17,7 @@ from alignlab.envs.records.review import (
     format_summary,
     normalized_errors,
     plot,
+    plot_innovations,
     repair,
     repaired_path,
     summarize,
@@ -39,6 +40,8 @@ def configure(v: argparse.ArgumentParser) -> None:
                    help="write the attitude timeline of every log (angles, errors, sigmas, deg) as CSV")
     v.add_argument("--frame", choices=("nwu", "ned", "enu"), default="nwu",
                    help="navigation convention of the angles in --json and --csv (as alignlab run --frame)")
+    v.add_argument("--innovations", default=None, metavar="PATH.png",
+                   help="plot the filter's innovations with +-3 predicted sigma, one panel per aid (first log)")
     v.add_argument("--repair", action="store_true", help="write LOG.repaired.mcap with every recovered message")
     v.add_argument("--foxglove-layout", default=None, metavar="OUT.json",
                    help="write a Foxglove layout (3D, map, error +-3 sigma and sigma plots, events, result) naming "
@@ -56,6 +59,7 @@ def cmd_review(args: argparse.Namespace) -> int:
         repaired = [repair(p, repaired_path(p)) for p in paths] if args.repair else []
         drawn = plot(paths, args.plot, normalized=args.normalized, log_scale=args.log_scale) \
             if args.plot is not None else None
+        inn_plot = plot_innovations(paths[0], args.innovations) if args.innovations is not None else None
         table = write_csv(paths, args.csv, frame=args.frame) if args.csv is not None else None
         layout_path = None
         if args.foxglove_layout is not None:
@@ -71,6 +75,8 @@ def cmd_review(args: argparse.Namespace) -> int:
         summary["foxglove_layout"] = layout_path
     if table:
         summary["csv"] = table["path"]
+    if inn_plot:
+        summary["innovations_plot"] = inn_plot["path"]
     if args.frame != "nwu" or args.json:
         from alignlab.envs.run.frames import convert_record, frame_block
 
@@ -91,6 +97,8 @@ def cmd_review(args: argparse.Namespace) -> int:
             print(f"foxglove layout: wrote {layout_path}")
         if table:
             print(f"csv: wrote {table['path']} ({table['rows']} rows)")
+        if inn_plot:
+            print(f"innovations plot: wrote {inn_plot['path']}")
     return EXIT_OK
 
 

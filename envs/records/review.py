@@ -321,6 +321,49 @@ def plot(paths: list[str | Path], out_png: str | Path, normalized: bool = False,
     return {"path": str(out), "axes": drawn}
 
 
+def plot_innovations(path: str | Path, out_png: str | Path) -> dict:
+    """The filter's innovations of one log, one panel per aid: each component ``z[i]`` with its +-3 predicted
+    sigma (``/estimate/innovations/<kind>``), refused ones marked with a cross.
+
+    Returns ``{"path", "axes": [{"title", "ylabel", "lines"}]}``; raises ReviewError when the log has none
+    (a static strategy, or a log written before innovations were recorded)."""
+    c = read_log(path)
+    inn = innovation_summary(c)
+    if not inn:
+        raise ReviewError(f"{path}: no filter innovations to plot (no {rec.TOPIC_INNOVATIONS}/<kind> topics; "
+                          "the static strategies have no filter)")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9, 2.6 * len(inn) + 0.8), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(len(inn), 1, sharex=True))
+    drawn = []
+    for ax, (kind, info) in zip(axes, inn.items(), strict=True):
+        a = c.arrays(info["topic"])
+        t, z, sg, ok = a["t_s"], np.atleast_2d(a["z"].T).T, np.atleast_2d(a["sigma"].T).T, a["accepted"].astype(bool)
+        for i in range(z.shape[1]):
+            col = f"C{i}"
+            ax.plot(t, z[:, i], color=col, lw=1.0, marker=".", ms=3, label=f"z[{i}]")
+            ax.plot(t, 3 * sg[:, i], color=col, lw=0.9, ls="--", label=f"±3σ[{i}]")
+            ax.plot(t, -3 * sg[:, i], color=col, lw=0.9, ls="--", label="_nolegend_")
+            if (~ok).any():
+                ax.plot(t[~ok], z[~ok, i], "x", color="C3", ms=6, label="refused" if i == 0 else "_nolegend_")
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_title(f"{kind} innovation (predicted minus measured) and ±3 predicted sigma")
+        ax.set_ylabel(f"{kind} [{info['unit']}]" if info["unit"] else kind)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small", ncols=3)
+        drawn.append({"title": ax.get_title(), "ylabel": ax.get_ylabel(),
+                      "lines": [ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")]})
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"Filter innovations: {Path(path).stem}")
+    out = Path(out_png)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    return {"path": str(out), "axes": drawn}
+
+
 def _finite_max(x: NDArray) -> float:
     x = x[np.isfinite(x)]
     return float(x.max()) if len(x) else 0.0

@@ -198,3 +198,20 @@ def test_run_says_which_gnss_keys_the_preset_filled():
                                     for k in ("_deg", "_error_deg", "_sigma_deg")}}}
     assert "gnss: preset 'sps' filled the keys not set: vertical_sigma_m = 3" in human_summary(res)
     assert preset_filled(load_scenario("parked-level")) == {}
+
+
+def test_the_full_parser_has_help_on_every_option_of_every_command():
+    """The walk over the parser ``alignlab`` runs (every command configured): each argument has help, and
+    no option of a usage line escaped the walk (one added through an argument group, say)."""
+    import re
+
+    full = build_parser(every=True)
+    assert set(full.commands) == set(COMMANDS)
+    for name, sp in [("alignlab", full), *full.commands.items()]:
+        walked = [a for a in sp.arguments if a.dest != "help"]
+        missing = [a.dest for a in walked if not a.help or a.help == argparse.SUPPRESS]
+        assert not missing, f"{name}: options without help: {missing}"
+        usage = sp.format_usage()
+        in_usage = set(re.findall(r"(?<![\w-])(--?[A-Za-z][\w-]*)", usage)) - {"-h", "--help"}
+        known = {o for a in walked for o in a.option_strings}
+        assert in_usage <= known, f"{name}: options the walk did not see: {in_usage - known}"

@@ -192,3 +192,18 @@ def test_innovations_on_a_topic_per_aid(logs, capsys):
     assert inn["gnss-position"]["count"] == len(pos) and inn["gnss-position"]["dof"] == 3
     assert main(["review", str(logs["gnss"])]) == 0
     assert "gnss-position" in capsys.readouterr().out.split("innovations", 1)[1]
+
+
+def test_review_plots_the_innovations(logs, tmp_path, capsys):
+    out = tmp_path / "inn.png"
+    assert main(["review", str(logs["gnss"]), "--innovations", str(out), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["innovations_plot"] == str(out) and out.stat().st_size > 10_000
+    from alignlab.envs.records.review import plot_innovations
+
+    drawn = plot_innovations(logs["gnss"], tmp_path / "again.png")
+    kinds = set(res["logs"][0]["innovations"])
+    assert len(drawn["axes"]) == len(kinds) and any("gnss-position" in a["title"] for a in drawn["axes"])
+    assert all({"z[0]", "±3σ[0]"} <= set(a["lines"]) for a in drawn["axes"])
+    assert main(["review", str(logs["level"]), "--innovations", str(tmp_path / "no.png")]) == 2   # no filter
+    assert "no filter innovations" in capsys.readouterr().err
