@@ -305,6 +305,11 @@ def load_input(path: str | Path) -> dict:
 # ------------------------------------------------------------------------------------------ page
 
 
+def _text(v: Any) -> str:
+    """A table cell's text: a string as it is (no JSON quotes), anything else as JSON, None empty."""
+    return "" if v is None else v if isinstance(v, str) else json.dumps(v)
+
+
 def _num(v: Any, nd: int = 4) -> str:
     return "n/a" if v is None else (f"{v:.{nd}g}" if isinstance(v, float) else html.escape(str(v)))
 
@@ -402,7 +407,7 @@ def _suite_section(item: dict) -> tuple[str, int]:
         rows += (f"<tr><td>{html.escape(str(c.get('scenario')))}</td><td><span class='badge {cls}'>"
                  f"{html.escape(status)}</span></td><td>{_num(c.get('predicted_heading_deg'))}</td>"
                  f"<td>{_num(c.get('simulated_heading_error_deg'))}</td>"
-                 f"<td>{html.escape(json.dumps(c.get('threshold')) if c.get('threshold') is not None else '')}</td>"
+                 f"<td>{html.escape(_text(c.get('threshold')))}</td>"
                  f"<td>{_num(c.get('wall_s'), 3)}</td><td>{html.escape(why)}</td></tr>")
     return (f"<h2>Suite: {len(cases)} cases, {n['pass']} passed, {n['fail']} failed, {n['error']} errors</h2>"
             f"<p class='src'>{html.escape(item['path'])}</p>"

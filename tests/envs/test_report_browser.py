@@ -94,6 +94,7 @@ def test_the_page_is_self_contained(report):
     assert page.count('<svg class="plot"') == EXPECTED_PLOTS
     assert "gyrocompass" in page and "Suite: 2 cases, 1 passed, 1 failed" in page
     assert "normalised heading error" in page and "paper: " in page          # the paper's prediction line
+    assert "<td>heading_error_deg &lt;= 45</td>" in page                      # a threshold as text, not JSON
 
 
 def _png(data: bytes) -> np.ndarray:
