@@ -75,6 +75,32 @@ def summarize_contents(c: LogContents) -> dict:
     out["expect_failures"] = list((res.get("expect") or {}).get("failures") or [])
     out["normalized_error"] = normalized_errors(f)
     out["beyond_3sigma"] = [a for a, z in out["normalized_error"].items() if z is not None and abs(z) > 3.0]
+    out["innovations"] = innovation_summary(c)
+    return out
+
+
+def innovation_summary(c: LogContents) -> dict[str, dict]:
+    """Per aid (``/estimate/innovations/<kind>``) the filter's innovations: ``count``, ``accepted``, ``unit``,
+    ``normalized_rms`` (per component, RMS of z / sigma over the accepted ones: about 1 for a consistent
+    filter), ``beyond_3sigma_fraction`` (accepted components with |z| > 3 sigma), ``nis_mean`` and ``dof`` (the
+    mean NIS of the gated ones and its expectation, the number of components)."""
+    out: dict[str, dict] = {}
+    for topic in sorted(t for t in c.by_topic() if t.startswith(rec.TOPIC_INNOVATIONS + "/")):
+        msgs = c.messages(topic)
+        if not msgs:
+            continue
+        kind = str(msgs[0].get("kind", topic.rsplit("/", 1)[1]))
+        acc = [m for m in msgs if m.get("accepted")]
+        zn = np.array([[np.nan if v is None else v for v in m["normalized"]] for m in acc], dtype=float) \
+            if acc else np.zeros((0, len(msgs[0]["normalized"])))
+        nis = np.array([m["nis"] for m in msgs if m.get("nis") is not None], dtype=float)
+        with np.errstate(invalid="ignore"):
+            rms = [_num(np.sqrt(np.nanmean(zn[:, i] ** 2))) if len(zn) else None for i in range(zn.shape[1])]
+        finite = zn[np.isfinite(zn)]
+        out[kind] = {"topic": topic, "unit": msgs[0].get("unit", ""), "count": len(msgs), "accepted": len(acc),
+                     "normalized_rms": rms, "dof": int(zn.shape[1]),
+                     "beyond_3sigma_fraction": float(np.mean(np.abs(finite) > 3.0)) if finite.size else None,
+                     "nis_mean": float(np.mean(nis)) if nis.size else None}
     return out
 
 
@@ -181,6 +207,15 @@ def format_summary(summary: dict) -> str:
                         lines.append(f"    {k.rsplit('_', 1)[0].replace('_', ' ')} {_fmt(f[k], '.4f')} {unit}")
             else:
                 lines.append("  final: no result recorded")
+            inn = s.get("innovations") or {}
+            if inn:
+                lines.append("  innovations (accepted; z / predicted sigma, about 1 when the filter is consistent):")
+                kw = max(len(k) for k in inn)
+                for k, v in inn.items():
+                    rms = " ".join(_fmt(x, "5.2f") for x in v["normalized_rms"])
+                    lines.append(f"    {k:<{kw}}  {v['accepted']:>6} of {v['count']:<6} normalised RMS {rms}   "
+                                 f"NIS mean {_fmt(v['nis_mean'], '.2f')} (expected {v['dof']})   "
+                                 f"beyond 3 sigma {_fmt(None if v['beyond_3sigma_fraction'] is None else 100 * v['beyond_3sigma_fraction'], '.1f')}%")
             tta = s["time_to_accuracy"]
             lines.append("  time to accuracy: " + ("n/a (no heading sigma recorded)" if tta is None else ", ".join(
                 f"heading sigma < {thr:g} deg " + (f"at {v:.2f} s" if v is not None else "never")
@@ -280,6 +315,49 @@ def plot(paths: list[str | Path], out_png: str | Path, normalized: bool = False,
     for d in drawn:
         d["xlabel"] = axes[-1].get_xlabel()
     fig.suptitle("Alignment convergence: " + ", ".join(lbl for lbl, _ in logs))
+    out = Path(out_png)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    return {"path": str(out), "axes": drawn}
+
+
+def plot_innovations(path: str | Path, out_png: str | Path) -> dict:
+    """The filter's innovations of one log, one panel per aid: each component ``z[i]`` with its +-3 predicted
+    sigma (``/estimate/innovations/<kind>``), refused ones marked with a cross.
+
+    Returns ``{"path", "axes": [{"title", "ylabel", "lines"}]}``; raises ReviewError when the log has none
+    (a static strategy, or a log written before innovations were recorded)."""
+    c = read_log(path)
+    inn = innovation_summary(c)
+    if not inn:
+        raise ReviewError(f"{path}: no filter innovations to plot (no {rec.TOPIC_INNOVATIONS}/<kind> topics; "
+                          "the static strategies have no filter)")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9, 2.6 * len(inn) + 0.8), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(len(inn), 1, sharex=True))
+    drawn = []
+    for ax, (kind, info) in zip(axes, inn.items(), strict=True):
+        a = c.arrays(info["topic"])
+        t, z, sg, ok = a["t_s"], np.atleast_2d(a["z"].T).T, np.atleast_2d(a["sigma"].T).T, a["accepted"].astype(bool)
+        for i in range(z.shape[1]):
+            col = f"C{i}"
+            ax.plot(t, z[:, i], color=col, lw=1.0, marker=".", ms=3, label=f"z[{i}]")
+            ax.plot(t, 3 * sg[:, i], color=col, lw=0.9, ls="--", label=f"±3σ[{i}]")
+            ax.plot(t, -3 * sg[:, i], color=col, lw=0.9, ls="--", label="_nolegend_")
+            if (~ok).any():
+                ax.plot(t[~ok], z[~ok, i], "x", color="C3", ms=6, label="refused" if i == 0 else "_nolegend_")
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_title(f"{kind} innovation (predicted minus measured) and ±3 predicted sigma")
+        ax.set_ylabel(f"{kind} [{info['unit']}]" if info["unit"] else kind)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small", ncols=3)
+        drawn.append({"title": ax.get_title(), "ylabel": ax.get_ylabel(),
+                      "lines": [ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")]})
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"Filter innovations: {Path(path).stem}")
     out = Path(out_png)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
