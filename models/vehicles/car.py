@@ -52,12 +52,14 @@ from numpy.typing import NDArray
 
 from alignlab.models.errors import ConfigError, SimulationError
 from alignlab.models.rotations import dcm_to_quat, euler_to_dcm
+from alignlab.models.vehicles import disturbances as dist
 from alignlab.models.vehicles.base import (
     MujocoVehicle,
     _hold_equalities,
     _mj_step,
     _step_controls,
     _store_state,
+    quat_to_matrix_rows,
     register_forced_loop,
 )
 from alignlab.models.vehicles.driver import VehicleLimits, check_plan
@@ -128,6 +130,94 @@ def _run_road(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, 
 
 register_forced_loop(_road_forces, _run_road)
 
+
+#: the disturbance parameters start at P[int(P[13])]; P[14] = 1 with road roughness
+D_CHASSIS, D_QADR, D_VADR, D_SPIN_RL, D_SPIN_RR, D_RADIUS, D_IDLE_RPM, D_ENGINE_ON = range(8)
+D_F2, D_T2, D_ENG, D_CP, D_QF, D_QS, D_PHASE, D_DT = 8, 9, 10, 13, 16, 17, 18, 19
+D_SIZE = 20
+#: per-step inputs: body force and torque at the CoM (occupants, doors, fidgeting), the wind (world N, W),
+#: the engine's broadband floor (body force at the mount, at idle)
+X_WIND, X_FLOOR, X_COLS = 6, 8, 11
+
+
+@numba.njit(nogil=True, cache=True)
+def _car_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - compiled
+    """The car's disturbances (:mod:`.disturbances`) as ``xfrc_applied`` on the chassis, and the road.
+
+    Body-frame force and torque at the centre of mass: ``x[0:6]`` (precomputed), plus the aerodynamic
+    force of the air relative to the chassis (``x[6:8]`` the wind, world N/W) through the drag areas at the
+    centre of pressure, plus the engine's orders (crank phase integrated from the rpm: idle, or the rear
+    wheels through the gearbox) and its floor ``x[8:11]``, at the engine mount; rotated to the world frame."""
+    if P[14] != 0.0:
+        _road_forces(t, qpos, qvel, ctrl, P, W, x, xfrc)
+    D = int(P[13])
+    b, qa, va = int(P[D + D_CHASSIS]), int(P[D + D_QADR]), int(P[D + D_VADR])
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix_rows(qpos[qa + 3], qpos[qa + 4], qpos[qa + 5],
+                                                                      qpos[qa + 6])
+    Fx, Fy, Fz, Mx, My, Mz = x[0], x[1], x[2], x[3], x[4], x[5]
+    # air velocity relative to the chassis, world then body (v_b = R^T v_n)
+    ax, ay, az = x[X_WIND] - qvel[va], x[X_WIND + 1] - qvel[va + 1], -qvel[va + 2]
+    u = r00 * ax + r10 * ay + r20 * az
+    v = r01 * ax + r11 * ay + r21 * az
+    fa = P[D + D_QF] * abs(u) * u
+    fs = P[D + D_QS] * abs(v) * v
+    cx, cy, cz = P[D + D_CP], P[D + D_CP + 1], P[D + D_CP + 2]
+    Fx += fa
+    Fy += fs
+    Mx += -cz * fs
+    My += cz * fa
+    Mz += cx * fs - cy * fa
+    if P[D + D_ENGINE_ON] != 0.0:
+        wheel = 0.5 * abs(qvel[int(P[D + D_SPIN_RL])] + qvel[int(P[D + D_SPIN_RR])])
+        w = wheel * 3.9 * 60.0 / (2.0 * math.pi)           # FINAL_DRIVE; gears as disturbances.gear_rpm
+        rpm = w * 3.6
+        for g in (3.6, 2.1, 1.4, 1.0, 0.8):
+            if w * g >= 1500.0:
+                rpm = w * g
+        idle = P[D + D_IDLE_RPM]
+        if rpm < idle:
+            rpm = idle
+        ph = P[D + D_PHASE] + 2.0 * math.pi * rpm / 60.0 * P[D + D_DT]
+        if ph > 4.0 * math.pi:
+            ph -= 4.0 * math.pi
+        P[D + D_PHASE] = ph
+        sc = (rpm / idle) ** 2
+        if sc > 4.0:
+            sc = 4.0
+        o = (0.15 * math.sin(0.5 * ph + 0.3) + 0.4 * math.sin(ph + 1.1) + math.sin(2.0 * ph)
+             + 0.3 * math.sin(3.0 * ph + 2.0) + 0.25 * math.sin(4.0 * ph + 0.6))
+        f2 = P[D + D_F2] * sc * o
+        ex = 0.5 * f2 + sc * x[X_FLOOR]
+        ey = 0.8 * f2 + sc * x[X_FLOOR + 1]
+        ez = f2 + sc * x[X_FLOOR + 2]
+        px, py, pz = P[D + D_ENG], P[D + D_ENG + 1], P[D + D_ENG + 2]
+        Fx += ex
+        Fy += ey
+        Fz += ez
+        Mx += py * ez - pz * ey + P[D + D_T2] * sc * o
+        My += pz * ex - px * ez
+        Mz += px * ey - py * ex
+    xfrc[b, 0] = r00 * Fx + r01 * Fy + r02 * Fz
+    xfrc[b, 1] = r10 * Fx + r11 * Fy + r12 * Fz
+    xfrc[b, 2] = r20 * Fx + r21 * Fy + r22 * Fz
+    xfrc[b, 3] = r00 * Mx + r01 * My + r02 * Mz
+    xfrc[b, 4] = r10 * Mx + r11 * My + r12 * Mz
+    xfrc[b, 5] = r20 * Mx + r21 * My + r22 * Mz
+
+
+@numba.njit(nogil=True, cache=True)
+def _run_car(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, dt, P, W, X):  # pragma: no cover
+    """:func:`~alignlab.models.vehicles.base._run_steps_forced` with :func:`_car_forces` (cached on disk)."""
+    _hold_equalities(u, eq_active)
+    for t in range(U.shape[0]):
+        _step_controls(U, t, u, ctrl)
+        _car_forces(t0 + t * dt, qpos, qvel, ctrl, P, W, X[t], xfrc)
+        _mj_step(m_addr, d_addr)
+        _store_state(out, t, qpos, qvel)
+
+
+register_forced_loop(_car_forces, _run_car)
+
 class Car(MujocoVehicle):
     """A car on a (possibly sloped) floor executing a manoeuvre plan.
 
@@ -156,6 +246,10 @@ class Car(MujocoVehicle):
     """
 
     kind = "car"
+    #: seats (front left/right, rear left/right) and boot, chassis frame (m): where occupant loads act
+    LOAD_POINTS_M = ((1.55, 0.37, 0.35), (1.55, -0.37, 0.35), (0.55, 0.37, 0.35), (0.55, -0.37, 0.35),
+                     (-0.65, 0.0, 0.30))
+    DOOR_POINT_M = (1.45, 0.85, 0.45)          # front door, left (mirrored on the right), chassis frame
     site_names = ("imu", "gnss", "antenna1", "antenna2", "magnetometer", "odometer")
 
     wheelbase_m = 2.70
@@ -187,7 +281,8 @@ class Car(MujocoVehicle):
                  idle_harmonic2: float = 0.3, slope_roll_deg: float = 0.0, slope_pitch_deg: float = 0.0,
                  physics_hz: float = 1000.0, control_hz: float = 100.0, gravity_mps2: float = G0,
                  freeze_parked: bool = True, settle_s: float = 60.0, road_class: str = "none",
-                 rng: np.random.Generator | None = None, solver: dict | None = None):
+                 rng: np.random.Generator | None = None, solver: dict | None = None,
+                 disturbances: str = "none", disturbance: dict | None = None):
         self._check_ranges(heading_deg=heading_deg, slope_roll_deg=slope_roll_deg, slope_pitch_deg=slope_pitch_deg,
                            idle_amplitude_n=idle_amplitude_n, idle_torque_nm=idle_torque_nm,
                            idle_harmonic2=idle_harmonic2, gravity_mps2=gravity_mps2)
@@ -202,6 +297,10 @@ class Car(MujocoVehicle):
         self.idle_torque_nm = float(idle_torque_nm)
         self.idle_harmonic2 = float(idle_harmonic2)
         self.freeze_parked = bool(freeze_parked)
+        self.disturbance_figures = dist.car_disturbance_figures(disturbances, disturbance)
+        self.disturbances = disturbances
+        fig = self.disturbance_figures
+        self._disturbed = disturbances != "none" or any(v for v in (disturbance or {}).values() if v is not None)
         self._idle_phase = float(rng.uniform(0.0, 2.0 * math.pi)) if rng is not None else 0.0
         if road_class != "none" and road_class not in ISO8608_GD_M3:
             raise ConfigError(f"vehicle.road_class must be 'none' or an ISO 8608 class "
@@ -243,6 +342,8 @@ class Car(MujocoVehicle):
             P[ROAD_P0:] = prof.ravel()
             self._P = P
             self._W = m.geom_margin                  # written by the kernel (a view into mjModel)
+        if self._disturbed:
+            self._init_disturbances(fig, rng)
 
         # driver state (the plan's own state is in self._schedule)
         self._braked = False
@@ -277,19 +378,24 @@ class Car(MujocoVehicle):
             if self.road_class == "none":
                 mujoco.mj_step(m, d, nstep=block)
             else:                       # the road forces under the parked wheels act while settling
-                self._run(np.zeros((block, self._nctrl)), np.empty((block, self._nstate)), 0)
+                self._run(np.zeros((block, self._nctrl)), np.empty((block, self._nstate)), 0, fn=_road_forces)
             self._check_warnings()
             resid = float(np.abs(d.qvel[:6]).max())
             # at rest: the suspension has decayed to the solver floor (~1e-10 on a slope)
             if resid < 1e-11 or (resid < self.REST_TOL and resid > 0.5 * last):
                 break
             last = resid
-        if resid >= self.REST_TOL and not self.engine_idle and self.freeze_parked:
+        if resid >= self.REST_TOL and not self.engine_idle and not self._disturbed and self.freeze_parked:
             raise SimulationError(f"car: did not come to rest within settle_s = {settle_s:g} s "
                                   f"(max chassis |qvel| {resid:.3g})")
         self.settle_residual = resid    # chassis |qvel| max when frozen (m/s, rad/s)
         self._capture_state()
-        if self.engine_idle:            # start t = 0 in the vibration's steady state
+        if self._disturbed:             # start t = 0 with the mean wind and the engine in their steady state
+            n = 3 * block
+            S = np.empty((n, self._nstate))
+            self._run(np.zeros((n, self._nctrl)), S, -n, self._force_inputs(-n, n), _car_forces)
+            self._capture_state()
+        elif self.engine_idle:          # start t = 0 in the vibration's steady state
             n = 3 * block
             S = np.empty((n, self._nstate))
             U = np.zeros((n, self._nctrl))
@@ -313,6 +419,99 @@ class Car(MujocoVehicle):
         self._rest_last = np.inf
         if not on:
             self._frozen = False
+
+    # ------------------------------------------------------------ disturbances
+    def _init_disturbances(self, fig: dict, rng: np.random.Generator | None) -> None:
+        """Precompute the disturbances (:mod:`.disturbances`) and their kernel parameters."""
+        m = self.model
+        com = np.array(m.body_ipos[m.body("chassis").id], dtype=float)        # chassis CoM, chassis frame
+        self._load_r = np.array(self.LOAD_POINTS_M) - com                     # (5, 3) from the CoM
+        self._events = dist.EventSchedule(fig, len(self._load_r), rng)
+        self._door_r = np.array(self.DOOR_POINT_M) - com
+        self._doors_t, self._doors_j = np.zeros(0), np.zeros(0)
+        self._doors_until = 0.0
+        self._doors_rng = rng
+        psi_from = math.radians(float(fig["wind_from_deg"]))
+        # the wind blows TOWARDS psi_from + 180 deg: unit vector in [n] (north, west)
+        self._wind_dir = np.array([-math.cos(psi_from), math.sin(psi_from)])
+        self._wind_U = float(fig["wind_mean_mps"])
+        self._gusts = dist.gust_record(self._wind_U, float(fig["turbulence_intensity"]), str(fig["gust_spectrum"]),
+                                       dist.named_rng(rng, "vehicle.wind"))
+        r_f = dist.named_rng(rng, "vehicle.fidget")
+        self._fidget = np.stack([dist.band_noise(dist.FIDGET_SAMPLES, dist.FIDGET_DT_S, 0.3, 8.0,
+                                                 float(fig["occupant_fidget_nm"]), r_f) for _ in range(2)])
+        engine = self.engine_idle and (fig["engine_order_force_n"] > 0 or fig["engine_order_torque_nm"] > 0
+                                       or fig["engine_floor_n"] > 0)
+        r_e = dist.named_rng(rng, "vehicle.engine")
+        hi = min(200.0, 0.4 * self.physics_hz)
+        self._floor = np.stack([dist.band_noise(dist.FLOOR_SAMPLES, self.physics_dt, 5.0, hi,
+                                                float(fig["engine_floor_n"]), r_e) for _ in range(3)])
+        D = np.zeros(D_SIZE)
+        D[D_CHASSIS] = m.body("chassis").id
+        D[D_QADR] = self._qadr
+        D[D_VADR] = self._vadr - m.nq
+        D[D_SPIN_RL], D[D_SPIN_RR] = self._spin_v[2] - m.nq, self._spin_v[3] - m.nq
+        D[D_RADIUS] = self.wheel_radius_m
+        D[D_IDLE_RPM] = fig["engine_idle_rpm"]
+        D[D_ENGINE_ON] = 1.0 if engine else 0.0
+        D[D_F2], D[D_T2] = fig["engine_order_force_n"], fig["engine_order_torque_nm"]
+        D[D_ENG:D_ENG + 3] = np.array(m.site("engine_mount").pos, dtype=float) - com
+        D[D_CP:D_CP + 3] = (fig["pressure_centre_ahead_m"], 0.0, fig["pressure_centre_above_m"])
+        D[D_QF] = 0.5 * dist.AIR_DENSITY_KGPM3 * fig["drag_area_front_m2"]
+        D[D_QS] = 0.5 * dist.AIR_DENSITY_KGPM3 * fig["drag_area_side_m2"]
+        D[D_PHASE] = self._idle_phase
+        D[D_DT] = self.physics_dt
+        road = self.road_class != "none"
+        base = self._P if road else np.zeros(ROAD_P0)
+        P = np.concatenate([base, D])
+        P[13] = len(base)
+        P[14] = 1.0 if road else 0.0
+        self._P = P
+        self._force_fn = _car_forces
+
+    def _force_inputs(self, k0: int, n: int) -> NDArray | None:
+        if not self._disturbed:
+            return None
+        dt = self.physics_dt
+        t = (k0 + np.arange(n)) * dt
+        X = np.zeros((n, X_COLS))
+        F = self._events.loads(t)                                          # (5, n), + up
+        r = self._load_r
+        X[:, 2] = F.sum(axis=0)
+        X[:, 3] = r[:, 1] @ F                                              # r x (0, 0, F): (y F, -x F, 0)
+        X[:, 4] = -(r[:, 0] @ F)
+        # doors: triangle pulses of area J (N s) over DOOR_PULSE_S at the door, left or right
+        t_hi = float(t[-1]) + 1.0
+        if t_hi > self._doors_until:
+            self._doors_until = max(2.0 * t_hi, 3600.0)
+            self._doors_t, self._doors_j = dist.door_pulses(self.disturbance_figures, self._doors_rng,
+                                                            self._doors_until)
+        if len(self._doors_t):
+            h = 0.5 * dist.DOOR_PULSE_S
+            sel = (self._doors_t > t[0] - 2 * h) & (self._doors_t < t[-1] + 2 * h)
+            for td, J in zip(self._doors_t[sel], self._doors_j[sel], strict=True):
+                tri = np.maximum(0.0, 1.0 - np.abs(t - td - h) / h) * (J / h)
+                # r x (0, F, 0) = (-z F, 0, x F): the side of the door does not enter
+                X[:, 1] += tri
+                X[:, 3] += -self._door_r[2] * tri
+                X[:, 5] += self._door_r[0] * tri
+        # fidgeting: roll and pitch torque
+        tf = np.mod(t, dist.FIDGET_SAMPLES * dist.FIDGET_DT_S)
+        grid = np.arange(dist.FIDGET_SAMPLES + 1) * dist.FIDGET_DT_S
+        X[:, 3] += np.interp(tf, grid, np.append(self._fidget[0], self._fidget[0, 0]))
+        X[:, 4] += np.interp(tf, grid, np.append(self._fidget[1], self._fidget[1, 0]))
+        # wind: mean + gusts (longitudinal along the mean, lateral across), world [north, west]
+        if self._wind_U > 0.0:
+            tg = np.mod(t, dist.GUST_SAMPLES * dist.GUST_DT_S)
+            gg = np.arange(dist.GUST_SAMPLES + 1) * dist.GUST_DT_S
+            gu = np.interp(tg, gg, np.append(self._gusts[0], self._gusts[0, 0]))
+            gv = np.interp(tg, gg, np.append(self._gusts[1], self._gusts[1, 0]))
+            d = self._wind_dir
+            X[:, X_WIND] = (self._wind_U + gu) * d[0] - gv * d[1]
+            X[:, X_WIND + 1] = (self._wind_U + gu) * d[1] + gv * d[0]
+        idx = np.mod(k0 + np.arange(n), dist.FLOOR_SAMPLES)
+        X[:, X_FLOOR:X_FLOOR + 3] = self._floor[:, idx].T
+        return X
 
     # ---------------------------------------------------------- measurement
     def _measure(self, S: NDArray) -> tuple[float, float, float, float]:
@@ -374,7 +573,7 @@ class Car(MujocoVehicle):
         """Braked: controls are constant; step until the manoeuvre ends (or the next rest check)."""
         e = self._ctrl_every
         left = self._schedule.steps_left(k)
-        if self._frozen or self.engine_idle or not self.freeze_parked:
+        if self._frozen or self.engine_idle or self._disturbed or not self.freeze_parked:
             return left
         # freeze once the motion has decayed to the solver floor (as in the settling before t = 0)
         if self._came_to_rest(S):
@@ -425,7 +624,7 @@ class Car(MujocoVehicle):
 
     # ------------------------------------------------------ per-step signals
     def _disturbance(self, k0: int, out: NDArray) -> None:
-        if not self.engine_idle:
+        if not self.engine_idle or self._disturbed:     # disturbed: the engine's orders act in the kernel
             return
         w = self._tone_phase(k0, out.shape[0], self.idle_freq_hz, self._idle_phase)
         shape = np.sin(w) + self.idle_harmonic2 * np.sin(2.0 * w + 0.7)

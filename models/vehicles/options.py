@@ -23,8 +23,45 @@ class _Options(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=False, frozen=True)
 
 
+#: ``[vehicle] disturbances``: the preset of the physical disturbances (docs/disturbances.md)
+DISTURBANCE_PRESETS: tuple[str, ...] = ("none", "calm", "typical", "harsh")
+
+
+class CarDisturbance(_Options):
+    """``[vehicle.disturbance]`` of a car: each model's figures (SI; unset keys come from the
+    ``disturbances`` preset, :data:`alignlab.models.vehicles.disturbances.CAR_PRESETS`).  Sources of the
+    figures: docs/disturbances.md and :mod:`alignlab.models.vehicles.disturbances`."""
+
+    # occupant and load events: a clustered (Neyman-Scott) Poisson process of load changes at the seats and boot
+    occupant_cluster_rate_per_min: float | None = Field(None, ge=0.0, le=60.0)
+    occupant_events_per_cluster: float | None = Field(None, ge=0.0, le=50.0, description="mean extra events")
+    occupant_cluster_spread_s: float | None = Field(None, gt=0.0, le=600.0)
+    occupant_load_sigma_n: float | None = Field(None, ge=0.0, le=5000.0, description="load level per seat, 1 sigma")
+    occupant_ramp_s: float | None = Field(None, gt=0.0, le=10.0, description="longest ramp of a load change")
+    occupant_fidget_nm: float | None = Field(None, ge=0.0, le=2000.0, description="RMS roll/pitch torque 0.3-8 Hz")
+    # doors: Poisson closings, a lateral impulse at the door
+    door_rate_per_min: float | None = Field(None, ge=0.0, le=60.0)
+    door_impulse_ns: float | None = Field(None, ge=0.0, le=2000.0)
+    # wind on the body: mean + turbulence (IEC 61400-1 Kaimal or von Karman), drag areas, centre of pressure
+    wind_mean_mps: float | None = Field(None, ge=0.0, le=40.0)
+    wind_from_deg: float | None = Field(None, ge=-360.0, le=360.0)
+    turbulence_intensity: float | None = Field(None, ge=0.0, le=1.0)
+    gust_spectrum: Literal["kaimal", "von-karman"] | None = None
+    drag_area_front_m2: float | None = Field(None, ge=0.0, le=50.0, description="Cd A, forward")
+    drag_area_side_m2: float | None = Field(None, ge=0.0, le=50.0, description="Cd A, lateral")
+    pressure_centre_ahead_m: float | None = Field(None, ge=-3.0, le=3.0, description="ahead of the CoM")
+    pressure_centre_above_m: float | None = Field(None, ge=-1.0, le=2.0, description="above the CoM")
+    # engine: rpm-tied orders and a broadband floor (acts while the engine runs: engine_idle = true)
+    engine_idle_rpm: float | None = Field(None, ge=300.0, le=3000.0)
+    engine_order_force_n: float | None = Field(None, ge=0.0, le=5000.0, description="2nd order at idle")
+    engine_order_torque_nm: float | None = Field(None, ge=0.0, le=5000.0, description="roll torque at idle")
+    engine_floor_n: float | None = Field(None, ge=0.0, le=5000.0, description="broadband RMS 5-200 Hz")
+
+
 class CarOptions(_Options):
     kind: Literal["car"] = "car"
+    disturbances: Literal["none", "calm", "typical", "harsh"] = "none"
+    disturbance: CarDisturbance | None = None
     heading_deg: float = Field(0.0, ge=-360.0, le=360.0)
     engine_idle: bool = False
     idle_freq_hz: float = Field(25.0, gt=0.0, le=200.0)
