@@ -43,6 +43,8 @@ COMMANDS: dict[str, Command] = {
     "scenarios": Command("list the built-in scenarios", "alignlab.envs.cli.scenarios:configure"),
     "replay": Command("run a strategy on recorded IMU data (PSINS, CSV, alignlab MCAP)",
                       "alignlab.envs.cli.replay:configure"),
+    "realism": Command("compare a real IMU recording with a simulated scenario (PSD bands, Allan, steps)",
+                       "alignlab.envs.cli.realism:configure"),
     "budget": Command("the paper's rules for a scenario (no simulation)", "alignlab.envs.cli.budget:configure"),
     "suite": Command("run scenario regression suites ([expect] sections)", "alignlab.envs.cli.suite:configure"),
     "recommend": Command("rank the alignment strategies for a scenario's sensors and constraints",

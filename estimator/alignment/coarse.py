@@ -108,7 +108,7 @@ def _gyro_heading_terms(ctx: AlignmentContext, duration_s: float, g: float, k_ar
 
 
 def judge_heading(strategy: Strategy, m: Motion, terms: list[float], tilt_rad: float,
-                  uses_rotation: bool = True) -> list[float]:
+                  uses_rotation: bool = True, tilt_change: bool = False) -> list[float]:
     """The heading one-sigma terms (rad) of an Earth-rate method with the window's motion added, and the
     verdict on the heading recorded on ``strategy``.
 
@@ -118,12 +118,25 @@ def judge_heading(strategy: Strategy, m: Motion, terms: list[float], tilt_rad: f
     ``v_N / (R Omega cos L)`` (Eq. 18-21).  A gyro bias beyond :data:`HEADING_INVALID_RAD` times the
     horizontal Earth rate, or a total beyond :data:`HEADING_INVALID_RAD`, makes the result invalid.
     ``uses_rotation`` False: the method compensates rotations with the gyros (no rotation term).
+    ``tilt_change`` (analytic gyrocompassing, which averages the rate): when the level moves
+    (:attr:`Motion.level_moving`: occupants, loads, wind, each tilt well below the rotation floor), the change
+    of the level between the start and the end of the window (:attr:`Motion.tilt_change_rad`) is a mean rate
+    ``change / T`` read as Earth rate; the term ``hypot(change, its noise) / (T Omega cos L)``
+    (docs/disturbances.md).
     """
     ctx = strategy.ctx
     wh = OMEGA_IE * math.cos(ctx.lat_rad)
     out = list(terms)
     if uses_rotation and m.rotated and m.duration_s > 0:
         out.append(m.rotation_rad / m.duration_s / wh)
+    if tilt_change and m.level_moving and m.duration_s > 0:
+        term = math.hypot(m.tilt_change_rad, m.tilt_change_sigma_rad) / m.duration_s / wh
+        out.append(term)
+        strategy.warn("tilt-change", f"level moving: changed by {math.degrees(m.tilt_change_rad):.2g} deg "
+                      f"(+- {math.degrees(m.tilt_change_sigma_rad):.2g}) over the window: heading term "
+                      f"{math.degrees(term):.2g} deg in the sigma")
+    else:
+        strategy.clear_warning("tilt-change")
     if tilt_rad > 0:
         out.append(abs(math.tan(ctx.lat_rad)) * tilt_rad)
     tr = transport_heading_rad(ctx, m.north_speed_mps)
@@ -233,7 +246,8 @@ class Gyrocompass(_StaticStrategy):
         mo = self._motion.motion()
         tilt = judge_static(self, mo, self._g)
         s = math.hypot(_tilt_sigma(self.ctx, m.duration_s, self._g), tilt)
-        terms = judge_heading(self, mo, _gyro_heading_terms(self.ctx, m.duration_s, self._g), tilt)
+        terms = judge_heading(self, mo, _gyro_heading_terms(self.ctx, m.duration_s, self._g), tilt,
+                              tilt_change=True)
         sh = math.sqrt(sum(x * x for x in terms))
         return Estimate(m.t_s, roll, pitch, heading, s, s, sh, C_nb=C,
                         extra={"f_b_mean_mps2": m.f_b.copy(), "omega_b_mean_rps": m.omega_b.copy()})

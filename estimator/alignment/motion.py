@@ -44,6 +44,8 @@ ACCEL_FLOOR_MPS2 = 0.01
 TILT_INVALID_RAD = math.radians(2.0)
 #: m/s -- measured (GNSS, odometer) speed beyond which the vehicle is not static: invalid
 SPEED_INVALID_MPS = 0.5
+#: s -- the start and end of the window averaged for the level change (:attr:`Motion.tilt_change_rad`)
+TILT_END_S = 10.0
 #: rad -- a heading sigma beyond this is no heading: the static method cannot find North
 HEADING_INVALID_RAD = math.radians(30.0)
 
@@ -60,6 +62,14 @@ class Motion:
     speed_mps : m/s -- largest measured speed (0 without a speed aid); speed_source: ``"GNSS"``, ``"odometer"`` or ""
     north_speed_mps : m/s -- the largest |North velocity| measured or declared (for Eq. 18-21)
     declared_speed_mps : m/s -- the declared drift speed (``drift_velocity_nw_mps``)
+    tilt_change_rad, tilt_change_sigma_rad : rad -- the change of the level between the first and the last
+        :data:`TILT_END_S` of the window seen by the accelerometers (horizontal part of the change of the mean
+        specific force over g: a step tilt, which a gyrocompass reads as a mean rate), and the one-sigma noise of
+        that difference from the block-to-block scatter of the specific force (robust: the median of the
+        differences, which a step changes only once)
+    level_moving : the block-to-block scatter exceeds 3 times what the accelerometer noise explains (the level
+        moves: occupants, wind; a vehicle that is still, or shakes only at frequencies that 1 s blocks average
+        out, does not)
     """
 
     duration_s: float
@@ -71,6 +81,9 @@ class Motion:
     speed_source: str
     north_speed_mps: float
     declared_speed_mps: float
+    tilt_change_rad: float = 0.0
+    tilt_change_sigma_rad: float = 0.0
+    level_moving: bool = False
 
     @property
     def rotated(self) -> bool:
@@ -157,7 +170,21 @@ class MotionMonitor:
         a_rms = float(np.sqrt(np.average(np.sum(dev_h * dev_h, axis=1), weights=dt)))
         a_allowed = float(3.0 * e.accel_vrw_mpsps / math.sqrt(float(np.min(dt)))
                           + 3.0 * e.accel_bias_instability_mps2 + ACCEL_FLOOR_MPS2)
-        return Motion(T, rot, rot_allowed, a_rms, a_allowed, self.speed_mps, self.speed_source, north, declared)
+        tc, tc_sigma, moving = 0.0, 0.0, False
+        n_end = int(np.searchsorted(tk, TILT_END_S))
+        if len(dt) >= 4 * max(n_end, 1) and n_end >= 2:
+            # the level at the end against the start; the noise of that difference from the block-to-block
+            # differences (robust: a step tilt changes only one of them), both horizontal axes
+            g = float(np.linalg.norm(fm))
+            d = dev_h[-n_end:].mean(axis=0) - dev_h[:n_end].mean(axis=0)
+            tc = float(np.linalg.norm(d)) / g
+            step = np.diff(dev_h, axis=0)
+            sig_blk = float(np.linalg.norm(np.median(np.abs(step), axis=0))) / (0.6745 * math.sqrt(2.0))
+            tc_sigma = math.sqrt(2.0 / n_end) * sig_blk / g
+            noise = math.sqrt(2.0) * e.accel_vrw_mpsps / math.sqrt(float(np.median(dt)))
+            moving = sig_blk > 3.0 * noise + 3.0 * e.accel_bias_instability_mps2
+        return Motion(T, rot, rot_allowed, a_rms, a_allowed, self.speed_mps, self.speed_source, north, declared,
+                      tc, tc_sigma, moving)
 
 
 def transport_heading_rad(ctx: AlignmentContext, north_speed_mps: float) -> float:

@@ -133,8 +133,8 @@ register_forced_loop(_road_forces, _run_road)
 
 #: the disturbance parameters start at P[int(P[13])]; P[14] = 1 with road roughness
 D_CHASSIS, D_QADR, D_VADR, D_SPIN_RL, D_SPIN_RR, D_RADIUS, D_IDLE_RPM, D_ENGINE_ON = range(8)
-D_F2, D_T2, D_ENG, D_CP, D_QF, D_QS, D_PHASE, D_DT = 8, 9, 10, 13, 16, 17, 18, 19
-D_SIZE = 20
+D_F2, D_T2, D_ENG, D_CP, D_QF, D_QS, D_PHASE, D_DT, D_EDIR = 8, 9, 10, 13, 16, 17, 18, 19, 20
+D_SIZE = 23
 #: per-step inputs: body force and torque at the CoM (occupants, doors, fidgeting), the wind (world N, W),
 #: the engine's broadband floor (body force at the mount, at idle)
 X_WIND, X_FLOOR, X_COLS = 6, 8, 11
@@ -184,12 +184,12 @@ def _car_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - compi
         sc = (rpm / idle) ** 2
         if sc > 4.0:
             sc = 4.0
-        o = (0.15 * math.sin(0.5 * ph + 0.3) + 0.4 * math.sin(ph + 1.1) + math.sin(2.0 * ph)
+        o = (0.05 * math.sin(0.5 * ph + 0.3) + 0.4 * math.sin(ph + 1.1) + math.sin(2.0 * ph)
              + 0.3 * math.sin(3.0 * ph + 2.0) + 0.25 * math.sin(4.0 * ph + 0.6))
         f2 = P[D + D_F2] * sc * o
-        ex = 0.5 * f2 + sc * x[X_FLOOR]
-        ey = 0.8 * f2 + sc * x[X_FLOOR + 1]
-        ez = f2 + sc * x[X_FLOOR + 2]
+        ex = P[D + D_EDIR] * (f2 + sc * x[X_FLOOR])
+        ey = P[D + D_EDIR + 1] * (f2 + sc * x[X_FLOOR + 1])
+        ez = P[D + D_EDIR + 2] * (f2 + sc * x[X_FLOOR + 2])
         px, py, pz = P[D + D_ENG], P[D + D_ENG + 1], P[D + D_ENG + 2]
         Fx += ex
         Fy += ey
@@ -247,7 +247,7 @@ class Car(MujocoVehicle):
 
     kind = "car"
     #: seats (front left/right, rear left/right) and boot, chassis frame (m): where occupant loads act
-    LOAD_POINTS_M = ((1.55, 0.37, 0.35), (1.55, -0.37, 0.35), (0.55, 0.37, 0.35), (0.55, -0.37, 0.35),
+    LOAD_POINTS_M = ((1.40, 0.37, 0.35), (1.40, -0.37, 0.35), (0.45, 0.37, 0.35), (0.45, -0.37, 0.35),
                      (-0.65, 0.0, 0.30))
     DOOR_POINT_M = (1.45, 0.85, 0.45)          # front door, left (mirrored on the right), chassis frame
     site_names = ("imu", "gnss", "antenna1", "antenna2", "magnetometer", "odometer")
@@ -300,7 +300,7 @@ class Car(MujocoVehicle):
         self.disturbance_figures = dist.car_disturbance_figures(disturbances, disturbance)
         self.disturbances = disturbances
         fig = self.disturbance_figures
-        self._disturbed = disturbances != "none" or any(v for v in (disturbance or {}).values() if v is not None)
+        self._disturbed = disturbances != "none" or any(v is not None for v in (disturbance or {}).values())
         self._idle_phase = float(rng.uniform(0.0, 2.0 * math.pi)) if rng is not None else 0.0
         if road_class != "none" and road_class not in ISO8608_GD_M3:
             raise ConfigError(f"vehicle.road_class must be 'none' or an ISO 8608 class "
@@ -426,7 +426,8 @@ class Car(MujocoVehicle):
         m = self.model
         com = np.array(m.body_ipos[m.body("chassis").id], dtype=float)        # chassis CoM, chassis frame
         self._load_r = np.array(self.LOAD_POINTS_M) - com                     # (5, 3) from the CoM
-        self._events = dist.EventSchedule(fig, len(self._load_r), rng)
+        #: the occupant and load events (:class:`~.disturbances.EventSchedule`, positions LOAD_POINTS_M)
+        self.load_events = dist.EventSchedule(fig, len(self._load_r), rng)
         self._door_r = np.array(self.DOOR_POINT_M) - com
         self._doors_t, self._doors_j = np.zeros(0), np.zeros(0)
         self._doors_until = 0.0
@@ -438,8 +439,12 @@ class Car(MujocoVehicle):
         self._gusts = dist.gust_record(self._wind_U, float(fig["turbulence_intensity"]), str(fig["gust_spectrum"]),
                                        dist.named_rng(rng, "vehicle.wind"))
         r_f = dist.named_rng(rng, "vehicle.fidget")
-        self._fidget = np.stack([dist.band_noise(dist.FIDGET_SAMPLES, dist.FIDGET_DT_S, 0.3, 8.0,
-                                                 float(fig["occupant_fidget_nm"]), r_f) for _ in range(2)])
+        fid = float(fig["occupant_fidget_nm"])
+        self._fidget = np.stack([dist.band_noise(dist.FIDGET_SAMPLES, dist.FIDGET_DT_S, *band, fid * a, r_f)
+                                 for a, band in ((dist.FIDGET_AXES[0], dist.FIDGET_BAND_HZ),
+                                                 (dist.FIDGET_AXES[1], dist.FIDGET_BAND_HZ),
+                                                 (dist.FIDGET_AXES[2], dist.FIDGET_BAND_HZ),
+                                                 (dist.FIDGET_HEAVE_N_PER_NM, dist.FIDGET_HEAVE_BAND_HZ))])
         engine = self.engine_idle and (fig["engine_order_force_n"] > 0 or fig["engine_order_torque_nm"] > 0
                                        or fig["engine_floor_n"] > 0)
         r_e = dist.named_rng(rng, "vehicle.engine")
@@ -461,6 +466,7 @@ class Car(MujocoVehicle):
         D[D_QS] = 0.5 * dist.AIR_DENSITY_KGPM3 * fig["drag_area_side_m2"]
         D[D_PHASE] = self._idle_phase
         D[D_DT] = self.physics_dt
+        D[D_EDIR:D_EDIR + 3] = dist.ENGINE_FORCE_DIR
         road = self.road_class != "none"
         base = self._P if road else np.zeros(ROAD_P0)
         P = np.concatenate([base, D])
@@ -475,9 +481,9 @@ class Car(MujocoVehicle):
         dt = self.physics_dt
         t = (k0 + np.arange(n)) * dt
         X = np.zeros((n, X_COLS))
-        F = self._events.loads(t)                                          # (5, n), + up
+        F = self.load_events.loads(t)                                          # (5, n), + up
         r = self._load_r
-        X[:, 2] = F.sum(axis=0)
+        X[:, 2] = np.asarray(dist.LOAD_NET_FRACTION[:len(r)]) @ F
         X[:, 3] = r[:, 1] @ F                                              # r x (0, 0, F): (y F, -x F, 0)
         X[:, 4] = -(r[:, 0] @ F)
         # doors: triangle pulses of area J (N s) over DOOR_PULSE_S at the door, left or right
@@ -500,6 +506,8 @@ class Car(MujocoVehicle):
         grid = np.arange(dist.FIDGET_SAMPLES + 1) * dist.FIDGET_DT_S
         X[:, 3] += np.interp(tf, grid, np.append(self._fidget[0], self._fidget[0, 0]))
         X[:, 4] += np.interp(tf, grid, np.append(self._fidget[1], self._fidget[1, 0]))
+        X[:, 5] += np.interp(tf, grid, np.append(self._fidget[2], self._fidget[2, 0]))
+        X[:, 2] += np.interp(tf, grid, np.append(self._fidget[3], self._fidget[3, 0]))
         # wind: mean + gusts (longitudinal along the mean, lateral across), world [north, west]
         if self._wind_U > 0.0:
             tg = np.mod(t, dist.GUST_SAMPLES * dist.GUST_DT_S)

@@ -12,7 +12,7 @@ arrays and sampled per physics step by vectorised interpolation (:meth:`CarDistu
   shifting or leaning, a bag set down: the change about the settled load, random sign and size) along a
   ramp of 0.1 s to ``occupant_ramp_s``.  The load is a vertical force at that position: a roll torque
   ``y F`` and a pitch torque ``-x F`` about the centre of mass.  Continuous fidgeting (breathing, small
-  movements) is band-limited noise (0.3-8 Hz) of roll and pitch torque of RMS ``occupant_fidget_nm``.
+  movements) is band-limited noise (0.3-8 Hz) of roll, pitch and yaw torque, RMS ``occupant_fidget_nm`` times :data:`FIDGET_AXES`.
 * **doors**: closings at ``door_rate_per_min`` (Poisson), each an inward lateral impulse
   ``door_impulse_ns`` (a 25 kg door at about 1.5 m/s is ~40 N s, of which the latch and seals pass on most)
   over 60 ms (a triangle) at the door's position on a random side.
@@ -58,9 +58,24 @@ EVENT_BLOCK_S = 3600.0
 DOOR_PULSE_S = 0.06
 CAR_HEIGHT_M = 1.5                 # reference height of the turbulence (IEC 61400-1: Lambda = 0.7 z)
 #: engine orders (of the crank speed) and their amplitude relative to the 2nd order
-ENGINE_ORDERS = ((0.5, 0.15), (1.0, 0.4), (2.0, 1.0), (3.0, 0.3), (4.0, 0.25))
-#: force direction of the orders at the mount (body F, L, U): mostly vertical and lateral
-ENGINE_FORCE_DIR = (0.5, 0.8, 1.0)
+ENGINE_ORDERS = ((0.5, 0.05), (1.0, 0.4), (2.0, 1.0), (3.0, 0.3), (4.0, 0.25))
+#: direction of the force the mounts pass to the body (F, L, U), scaling the orders and the floor: mostly
+#: fore-aft, as calibrated on the laser-gyro recording (its 10-50 Hz gyro and accelerometer rows)
+ENGINE_FORCE_DIR = (1.0, 0.106, 0.085)
+#: where occupant and load events happen: front seats, rear seats, boot (a driver and a passenger in front,
+#: the usual crew of a test car)
+LOAD_POSITION_WEIGHTS = (0.45, 0.45, 0.03, 0.03, 0.04)
+#: fidgeting: relative RMS of the roll, pitch and yaw torques (the occupants' internal forces on the body)
+FIDGET_AXES = (1.0, 0.1, 3.0)
+#: fidgeting: vertical force (N) per N m of ``occupant_fidget_nm`` (the occupants bouncing on the seats)
+FIDGET_HEAVE_N_PER_NM = 6.0
+FIDGET_HEAVE_BAND_HZ = (1.0, 8.0)
+#: the net load change of an event at each position (the rest is a couple: a person shifting or leaning moves
+#: weight across the seat without changing the car's load; a bag set in the boot adds its weight)
+LOAD_NET_FRACTION = (0.2, 0.2, 0.2, 0.2, 1.0)
+#: probability that an event returns its position to the settled load (a person leaning, then back)
+RETURN_PROBABILITY = 0.5
+FIDGET_BAND_HZ = (0.1, 8.0)
 GEAR_RATIOS = (3.6, 2.1, 1.4, 1.0, 0.8)   # times a final drive of 3.9
 FINAL_DRIVE = 3.9
 MAX_ENGINE_SCALE = 4.0
@@ -80,17 +95,17 @@ CAR_PRESETS: dict[str, dict[str, float | str]] = {
 CAR_PRESETS["calm"] = {**CAR_PRESETS["none"], "occupant_cluster_rate_per_min": 0.2, "occupant_events_per_cluster": 1.0,
                        "occupant_load_sigma_n": 150.0, "occupant_fidget_nm": 3.0, "door_rate_per_min": 0.02,
                        "door_impulse_ns": 20.0, "wind_mean_mps": 2.0, "turbulence_intensity": 0.2,
-                       "engine_order_force_n": 40.0, "engine_order_torque_nm": 10.0, "engine_floor_n": 20.0}
-CAR_PRESETS["typical"] = {**CAR_PRESETS["none"], "occupant_cluster_rate_per_min": 0.5,
+                       "engine_order_force_n": 120.0, "engine_order_torque_nm": 20.0, "engine_floor_n": 120.0}
+CAR_PRESETS["typical"] = {**CAR_PRESETS["none"], "occupant_cluster_rate_per_min": 1.4,
                           "occupant_events_per_cluster": 2.0, "occupant_load_sigma_n": 350.0,
-                          "occupant_fidget_nm": 8.0, "door_rate_per_min": 0.1, "door_impulse_ns": 35.0,
+                          "occupant_fidget_nm": 6.0, "door_rate_per_min": 0.1, "door_impulse_ns": 35.0,
                           "wind_mean_mps": 4.0, "turbulence_intensity": 0.25,
-                          "engine_order_force_n": 120.0, "engine_order_torque_nm": 25.0, "engine_floor_n": 60.0}
-CAR_PRESETS["harsh"] = {**CAR_PRESETS["typical"], "occupant_cluster_rate_per_min": 1.5,
+                          "engine_order_force_n": 376.0, "engine_order_torque_nm": 57.0, "engine_floor_n": 376.0}
+CAR_PRESETS["harsh"] = {**CAR_PRESETS["typical"], "occupant_cluster_rate_per_min": 3.0,
                         "occupant_events_per_cluster": 3.0, "occupant_load_sigma_n": 600.0,
                         "occupant_fidget_nm": 20.0, "door_rate_per_min": 0.5, "door_impulse_ns": 60.0,
                         "wind_mean_mps": 10.0, "turbulence_intensity": 0.3,
-                        "engine_order_force_n": 250.0, "engine_order_torque_nm": 60.0, "engine_floor_n": 120.0}
+                        "engine_order_force_n": 750.0, "engine_order_torque_nm": 110.0, "engine_floor_n": 750.0}
 
 
 def car_disturbance_figures(preset: str, table: dict | None) -> dict:
@@ -198,8 +213,9 @@ class EventSchedule:
         for c in centres:
             m = 1 + r.poisson(fig["occupant_events_per_cluster"])
             times = c + np.concatenate([[0.0], r.exponential(fig["occupant_cluster_spread_s"], m - 1)])
-            pos = r.integers(0, self.n, m)
-            lev = r.normal(0.0, fig["occupant_load_sigma_n"], m)
+            pos = r.choice(self.n, size=m, p=np.array(LOAD_POSITION_WEIGHTS[:self.n]) /
+                           sum(LOAD_POSITION_WEIGHTS[:self.n]))
+            lev = r.normal(0.0, fig["occupant_load_sigma_n"], m) * (r.random(m) >= RETURN_PROBABILITY)
             ramp = r.uniform(0.1, max(0.1, fig["occupant_ramp_s"]), m)
             self.events.extend(zip(times.tolist(), pos.tolist(), lev.tolist(), ramp.tolist(), strict=True))
 
@@ -219,6 +235,13 @@ class EventSchedule:
                 fs += [fs[-1], lev]
             self.bp_t.append(np.array(ts))
             self.bp_f.append(np.array(fs))
+
+    def set_events(self, events: list[tuple[float, int, float, float]]) -> None:
+        """Replace the schedule by ``events`` (time s, position index, new level N, ramp s), no random draws
+        (a controlled test)."""
+        self.events = list(events)
+        self.blocks = 10 ** 9
+        self._build()
 
     def ensure(self, t_max: float) -> None:
         """Draw the blocks up to ``t_max`` plus one (a cluster spills over a block's end)."""
