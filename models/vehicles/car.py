@@ -449,7 +449,7 @@ class Car(MujocoVehicle):
                                        or fig["engine_floor_n"] > 0)
         r_e = dist.named_rng(rng, "vehicle.engine")
         hi = min(200.0, 0.4 * self.physics_hz)
-        self._floor = np.stack([dist.band_noise(dist.FLOOR_SAMPLES, self.physics_dt, 5.0, hi,
+        self._floor = np.stack([dist.band_noise(dist.FLOOR_SAMPLES, self.physics_dt, dist.ENGINE_FLOOR_LOW_HZ, hi,
                                                 float(fig["engine_floor_n"]), r_e) for _ in range(3)])
         D = np.zeros(D_SIZE)
         D[D_CHASSIS] = m.body("chassis").id

@@ -30,7 +30,7 @@ arrays and sampled per physics step by vectorised interpolation (:meth:`CarDistu
   a five-speed gearbox when driving) and applies orders 0.5, 1, 2, 3 and 4 of the crank speed (an inline
   four: the 2nd order free force and the firing torque dominate, Heisler, *Advanced Engine Technology*,
   ch. 2) at the engine mount, their amplitude growing with (rpm / idle)^2 (inertial forces) up to 4x;
-  plus a broadband floor (combustion, accessories, 5-200 Hz) of RMS ``engine_floor_n`` per axis
+  plus a broadband floor (combustion, accessories, 10-200 Hz) of RMS ``engine_floor_n`` per axis
   (a periodic table of 131 s at the physics rate).
 
 Randomness: each model has its own generator spawned by name from the vehicle's generator's seed
@@ -64,9 +64,9 @@ ENGINE_ORDERS = ((0.5, 0.05), (1.0, 0.4), (2.0, 1.0), (3.0, 0.3), (4.0, 0.25))
 ENGINE_FORCE_DIR = (1.0, 0.106, 0.085)
 #: where occupant and load events happen: front seats, rear seats, boot (a driver and a passenger in front,
 #: the usual crew of a test car)
-LOAD_POSITION_WEIGHTS = (0.45, 0.45, 0.03, 0.03, 0.04)
+LOAD_POSITION_WEIGHTS = (0.46, 0.46, 0.03, 0.03, 0.02)
 #: fidgeting: relative RMS of the roll, pitch and yaw torques (the occupants' internal forces on the body)
-FIDGET_AXES = (1.0, 0.1, 3.0)
+FIDGET_AXES = (1.0, 0.15, 3.0)
 #: fidgeting: vertical force (N) per N m of ``occupant_fidget_nm`` (the occupants bouncing on the seats)
 FIDGET_HEAVE_N_PER_NM = 6.0
 FIDGET_HEAVE_BAND_HZ = (1.0, 8.0)
@@ -79,6 +79,8 @@ FIDGET_BAND_HZ = (0.1, 8.0)
 GEAR_RATIOS = (3.6, 2.1, 1.4, 1.0, 0.8)   # times a final drive of 3.9
 FINAL_DRIVE = 3.9
 MAX_ENGINE_SCALE = 4.0
+#: Hz -- the engine's broadband floor: from here to 200 Hz (or 0.4 x the physics rate)
+ENGINE_FLOOR_LOW_HZ = 10.0
 
 #: the presets (``disturbances``): figures per model.  ``typical`` is calibrated against the laser-gyro
 #: recording of a parked car with its engine running and people around (docs/disturbances.md, ``alignlab

@@ -55,7 +55,7 @@ class CarDisturbance(_Options):
     engine_idle_rpm: float | None = Field(None, ge=300.0, le=3000.0)
     engine_order_force_n: float | None = Field(None, ge=0.0, le=5000.0, description="2nd order at idle")
     engine_order_torque_nm: float | None = Field(None, ge=0.0, le=5000.0, description="roll torque at idle")
-    engine_floor_n: float | None = Field(None, ge=0.0, le=5000.0, description="broadband RMS 5-200 Hz")
+    engine_floor_n: float | None = Field(None, ge=0.0, le=5000.0, description="broadband RMS 10-200 Hz")
 
 
 class CarOptions(_Options):

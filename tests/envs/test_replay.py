@@ -414,14 +414,18 @@ def test_lasergyro_gyrocompass_disagrees_because_the_vehicle_moves(lasergyro, la
     """Gyrocompassing takes the mean angular rate for the Earth rate: the slow rotations of a parked vehicle
     with its engine running (settling, people, engine) bias its North (docs/replay.md).  Its disagreement
     with inertial-frame is far outside their sigmas in the first 300 s, and it follows the vehicle's motion
-    measured by the gyros: small in the quiet 600-900 s window."""
+    measured by the gyros: small in the quiet 600-900 s window.  Its motion check sees the level move
+    (issue 15: the tilt change over the window is a mean rate) and its sigma says so: the miss is within
+    3 sigma, not 100 times its former 0.057 deg."""
     def disagreement(w):
         gc, fi = lasergyro_results[(w, "gyrocompass")], lasergyro_results[(w, "inertial-frame")]
         return abs(gc["heading_deg"] - fi["heading_deg"]), math.hypot(gc["heading_sigma_deg"], fi["heading_sigma_deg"])
 
     d0, s0 = disagreement(WINDOWS[0])
     d2, _ = disagreement(WINDOWS[2])
-    assert d0 > 20 * s0  # degrees, against sigmas of hundredths
+    assert d0 > 5.0  # degrees
+    assert d0 < 3 * s0
+    assert any("level moving" in w for w in lasergyro_results[(WINDOWS[0], "gyrocompass")]["warnings"])
     assert d2 < d0 / 10
 
     def motion_dph(w):  # scatter of the 30-s mean horizontal (F, L) body rates about the window mean
