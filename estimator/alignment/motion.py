@@ -46,6 +46,9 @@ TILT_INVALID_RAD = math.radians(2.0)
 SPEED_INVALID_MPS = 0.5
 #: s -- the start and end of the window averaged for the level change (:attr:`Motion.tilt_change_rad`)
 TILT_END_S = 10.0
+#: m/s^2 -- block-to-block specific-force scatter below which the level never counts as moving (10 ug: a
+#: level resolution of 0.0006 deg; an ideal IMU on a still vehicle has no noise to compare with)
+LEVEL_FLOOR_MPS2 = 1e-4
 #: rad -- a heading sigma beyond this is no heading: the static method cannot find North
 HEADING_INVALID_RAD = math.radians(30.0)
 
@@ -182,7 +185,7 @@ class MotionMonitor:
             sig_blk = float(np.linalg.norm(np.median(np.abs(step), axis=0))) / (0.6745 * math.sqrt(2.0))
             tc_sigma = math.sqrt(2.0 / n_end) * sig_blk / g
             noise = math.sqrt(2.0) * e.accel_vrw_mpsps / math.sqrt(float(np.median(dt)))
-            moving = sig_blk > 3.0 * noise + 3.0 * e.accel_bias_instability_mps2
+            moving = sig_blk > 3.0 * noise + 3.0 * e.accel_bias_instability_mps2 + LEVEL_FLOOR_MPS2
         return Motion(T, rot, rot_allowed, a_rms, a_allowed, self.speed_mps, self.speed_source, north, declared,
                       tc, tc_sigma, moving)
 
