@@ -12,7 +12,7 @@ from alignlab.envs.run.montecarlo import draw_run, import_ray, run_monte_carlo
 from alignlab.envs.run.runner import Run
 from alignlab.envs.run.score import expect_block, verdict_lines
 from alignlab.envs.scenario.schema import Scenario, load_scenario
-from alignlab.models.errors import ConfigError
+from alignlab.models.errors import ConfigError, PhysicsGuardError
 
 FRAME_NAMES = tuple(FRAMES)
 
@@ -45,7 +45,16 @@ def configure(r: argparse.ArgumentParser) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """``alignlab run``: the result on stdout; exit 1 if an ``[expect]`` check failed."""
+    """``alignlab run``: the result on stdout; exit 1 if an ``[expect]`` check failed or the vehicle
+    tripped the physics guard (one line on stderr naming the time and the cause)."""
+    try:
+        return _cmd_run(args)
+    except PhysicsGuardError as e:
+        print(f"alignlab run: {e}", file=sys.stderr)
+        return EXIT_EXPECT
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario, args.set, args.seed)
     if args.runs < 1:
         raise ConfigError(f"--runs must be >= 1, got {args.runs}", key="--runs")
@@ -90,7 +99,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(human_summary(res))
         for line in fails:
             print(f"  EXPECTATION FAILED: {line}")
-    return EXIT_EXPECT if fails else EXIT_OK
+    return EXIT_EXPECT if fails or res.get("monte_carlo", {}).get("guard_tripped") else EXIT_OK
 
 
 def preset_filled(sc: Scenario) -> dict:
@@ -181,4 +190,8 @@ def human_summary(res: dict) -> str:
         if failed:
             lines.append(f"    draws that failed [expect] or are invalid: {', '.join(str(d['run']) for d in failed)} "
                          f"(reproduce one with --run K)")
+        tripped = res.get("monte_carlo", {}).get("guard_tripped")
+        if tripped:
+            lines.append(f"    draws that tripped the physics guard (not scored): {len(tripped)}")
+            lines += [f"      draw {g['run']}: {g['message']}" for g in tripped]
     return "\n".join(lines)

@@ -9,6 +9,12 @@ the backend, the number of workers or the order the runs finish in.  With
 idle phase, ...): one physics run per draw (:func:`~alignlab.envs.run.runner.simulate_truth`
 with ``run_index = i``).
 
+Physics guard (README "Physics guard"): a draw whose truth leaves its vehicle's envelope
+(:class:`~alignlab.models.errors.PhysicsGuardError`: capsized, flipped, airborne, crashed...)
+is not scored; ``monte_carlo.guard_tripped`` lists it (``run``, ``t_s``, ``cause``, ``message``)
+and the statistics are over the other draws.  When every draw trips (with the truth reused
+they share one truth) the error is raised.
+
 Ray is an optional extra (``pip install "alignlab[ray]"``): ``backend="ray"``
 connects to ``address`` (or ``RAY_ADDRESS``), or starts a local Ray instance
 when neither is given; a Ray session already initialised by the caller is used
@@ -27,7 +33,7 @@ from collections.abc import Callable
 from alignlab.envs.run.runner import Run, TruthSource, cached_truth
 from alignlab.envs.run.score import check_expectations, stats
 from alignlab.envs.scenario.schema import Scenario, validate_scenario
-from alignlab.models.errors import ConfigError
+from alignlab.models.errors import ConfigError, PhysicsGuardError
 
 BACKENDS = ("local", "ray")
 RAY_INSTALL = 'pip install "alignlab[ray]"'
@@ -45,6 +51,7 @@ class McWorker:
         self.sc = sc if sc is not None else validate_scenario(raw, source=source)
         self.vary = bool(vary_disturbances)
         self.truth: TruthSource | None = None
+        self.truth_error: PhysicsGuardError | None = None
 
     def draw(self, i: int, recorder=None) -> Run:
         """The :class:`~alignlab.envs.run.runner.Run` of draw ``i`` (not yet stepped), as the
@@ -53,12 +60,28 @@ class McWorker:
         if self.vary:
             return Run(self.sc, i, recorder=recorder)
         if self.truth is None:
-            self.truth = cached_truth(self.sc)
+            if self.truth_error is not None:            # the shared truth tripped the guard: every draw does
+                raise self.truth_error
+            try:
+                self.truth = cached_truth(self.sc)
+            except PhysicsGuardError as e:
+                self.truth_error = e
+                raise
         src = TruthSource(self.truth.initial, self.truth.chunks, self.truth.vehicle)
         return Run(self.sc, i, truth=src, recorder=recorder)
 
     def run(self, i: int) -> tuple[int, dict]:
-        return i, self.draw(i).run()
+        """Draw ``i`` run to its end: ``(i, result)``, or ``(i, {"guard": {...}})`` when its truth tripped
+        the physics guard (:func:`guard_record`)."""
+        try:
+            return i, self.draw(i).run()
+        except PhysicsGuardError as e:
+            return i, {"guard": guard_record(i, e)}
+
+
+def guard_record(i: int, e: PhysicsGuardError) -> dict:
+    """The ``monte_carlo.guard_tripped`` entry of draw ``i`` that tripped the physics guard."""
+    return {"run": i, "t_s": e.t_s, "cause": e.cause, "message": str(e), "_error": e}
 
 
 _worker: dict = {}
@@ -254,10 +277,19 @@ def run_monte_carlo(sc: Scenario, runs: int, jobs: int = 1,
                 results[i] = r
                 if progress:
                     progress(1)
-    first = dict(results[0])
-    finals = [results[i]["final"] for i in range(runs)]
+    tripped = [results[i]["guard"] for i in range(runs) if "guard" in results[i]]
+    clean = [i for i in range(runs) if "guard" not in results[i]]
+    if not clean:                                   # every draw tripped: nothing to score
+        raise tripped[0]["_error"]
+    first = dict(results[clean[0]])
+    finals = [results[i]["final"] for i in clean]
     first["runs"] = finals
     first["stats"] = stats(finals)
+    failed = failed_draws(sc, finals)
+    for d in failed:                                # indices of the scored draws -> run indices
+        d["run"] = clean[d["run"]]
     first["monte_carlo"] = {"backend": backend, "truth_reuse": not vary_disturbances, "runs": runs,
-                            "failed_draws": failed_draws(sc, finals)}
+                            "failed_draws": failed,
+                            "guard_tripped": [{k: v for k, v in g.items() if k != "_error"} for g in tripped],
+                            "guard_tripped_count": len(tripped)}
     return first

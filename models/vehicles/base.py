@@ -54,10 +54,22 @@ Failures
 --------
 Any MuJoCo warning (bad qacc, bad control, contact buffer full, ...) or a
 non-finite state raises :class:`~alignlab.models.errors.SimulationError`.
+
+Physics guard
+-------------
+After every chunk (and the settling pre-roll) the main body's states are checked,
+vectorised, against the vehicle's :class:`GuardLimits` (class attribute ``GUARD``;
+dm_control's ``PhysicsError`` is the model): an exploding state (speed, rate), a
+capsized or flipped vehicle (roll or pitch beyond the limit), a car airborne (its
+body risen off the floor) or sliding sideways, a quadrotor crashed (on the floor at
+impact speed).  The first offending state raises
+:class:`~alignlab.models.errors.PhysicsGuardError` naming the time and the cause:
+a truth no real vehicle would produce never reaches a strategy.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from importlib import resources
@@ -70,7 +82,7 @@ import numpy as np
 from numba.core import types as numba_types
 from numpy.typing import NDArray
 
-from alignlab.models.errors import ConfigError, SimulationError
+from alignlab.models.errors import ConfigError, PhysicsGuardError, SimulationError
 from alignlab.models.rotations import quat_to_dcm
 from alignlab.models.truth import Kinematics
 from alignlab.models.vehicles import COMMON_SITES
@@ -197,6 +209,37 @@ def apply_solver_options(opt, solver: dict | None) -> None:
                               key=f"simulation.mujoco.{key}")
 
 
+@dataclasses.dataclass(frozen=True)
+class GuardLimits:
+    """The envelope a vehicle's physics and driver are built for (:meth:`MujocoVehicle.guard`).
+
+    Angles of the main body's axes against the world vertical (roll ``atan2(R21, R22)``,
+    pitch ``-asin(R20)``, ``R`` body to world), so a car on a 20 deg slope reads 20 deg.
+    None: not checked.
+
+    Attributes
+    ----------
+    max_roll_deg, max_pitch_deg : float or None, deg -- beyond: ``capsized`` (boat) / ``flipped``
+    tilt_cause : str -- the name of that cause for this kind
+    max_speed_mps, max_rate_dps : float -- beyond: ``exploding`` (no vehicle here comes near)
+    max_rise_m : float or None, m -- the main body risen this far off its rest height along the
+        support normal: ``airborne``
+    max_sideslip_mps : float or None, m/s -- the main body's velocity along its own y axis: ``sliding``
+    floor_z_m, max_impact_mps : float or None -- the main body below ``floor_z_m`` (m, world z of
+        its centre of mass when touching the floor) descending faster than ``max_impact_mps``: ``crashed``
+    """
+
+    max_roll_deg: float | None = None
+    max_pitch_deg: float | None = None
+    tilt_cause: str = "flipped"
+    max_speed_mps: float = 150.0
+    max_rate_dps: float = 3600.0
+    max_rise_m: float | None = None
+    max_sideslip_mps: float | None = None
+    floor_z_m: float | None = None
+    max_impact_mps: float | None = None
+
+
 class MujocoVehicle:
     """Base class of the MuJoCo vehicles (car, boat, quadrotor).
 
@@ -234,6 +277,10 @@ class MujocoVehicle:
     #: numeric constructor options and their ranges [lo, hi], checked when a vehicle is built from
     #: Python (a scenario's ``[vehicle]`` is validated by :mod:`.options` first)
     OPTION_RANGES: ClassVar[dict[str, tuple[float, float]]] = {"heading_deg": (-720, 720), "gravity_mps2": (1, 20)}
+    #: the physics guard's envelope (:class:`GuardLimits`; subclasses set their own)
+    GUARD: ClassVar[GuardLimits] = GuardLimits()
+    #: the support surface's unit normal in the world (the floor of a car on a slope), for ``max_rise_m``
+    support_normal: NDArray = np.array([0.0, 0.0, 1.0])
     engine_on: bool = False
     limits: VehicleLimits
 
@@ -345,6 +392,9 @@ class MujocoVehicle:
         self._state = np.concatenate([self.data.qpos, self.data.qvel])[None]
         self._check_warnings()
         self._check(self._state, "settling")
+        if not hasattr(self, "_rest_pos"):        # the first capture: the rest position (max_rise_m)
+            self._rest_pos = self._state[0, self._qadr:self._qadr + 3].copy()
+        self.guard(self._state, np.zeros(1))
 
     def _run(self, U: NDArray, out: NDArray, k: int | None = None, X: NDArray | None = None,
              fn=_LOOK_UP) -> None:
@@ -543,9 +593,10 @@ class MujocoVehicle:
         # auto-reset is disabled, so that a divergence leaves NaN in the state
         self._check_warnings()
         self._check(S, "stepping")
+        t = self._step_times(self._k + 1, n)
+        self.guard(S, t)
         self._state = S[n - 1:n].copy()
         self._k += n
-        t = self._step_times(self._k - n + 1, n)
         pos, C, v = self._kinematics(S, t)[1:]
         ex = self._extras(S)
         ex["manoeuvre_index"] = MI.copy()
@@ -580,6 +631,44 @@ class MujocoVehicle:
                 raise SimulationError(
                     f"{self.kind}: MuJoCo warning {name} (index {w[i].lastinfo}) before t = {self.t_s:.3f} s + "
                     f"this chunk (physics step {self.physics_dt:g} s): the simulation diverged or an input is invalid")
+
+    def guard(self, S: NDArray, t: NDArray) -> None:
+        """The physics guard (module docstring): :class:`~alignlab.models.errors.PhysicsGuardError` at
+        the first state row of ``S`` (shape (n, nstate), times ``t`` s) outside :attr:`GUARD`."""
+        g = self.GUARD
+        S = np.atleast_2d(S)
+        q = S[:, self._qadr + 3:self._qadr + 7]
+        w = S[:, self._vadr:self._vadr + 6]
+        qw, qx, qy, qz = q.T
+        r20, r21 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx)
+        r22 = 1 - 2 * (qx * qx + qy * qy)
+        checks = [("exploding", "speed", np.linalg.norm(w[:, :3], axis=1), g.max_speed_mps, "m/s"),
+                  ("exploding", "angular rate", np.degrees(np.linalg.norm(w[:, 3:], axis=1)), g.max_rate_dps,
+                   "deg/s")]
+        if g.max_roll_deg is not None:
+            checks.append((g.tilt_cause, "roll", np.degrees(np.abs(np.arctan2(r21, r22))), g.max_roll_deg, "deg"))
+        if g.max_pitch_deg is not None:
+            checks.append((g.tilt_cause, "pitch", np.degrees(np.abs(np.arcsin(np.clip(r20, -1, 1)))),
+                           g.max_pitch_deg, "deg"))
+        if g.max_rise_m is not None:
+            rise = (S[:, self._qadr:self._qadr + 3] - self._rest_pos) @ self.support_normal
+            checks.append(("airborne", "body risen off its rest height", rise, g.max_rise_m, "m"))
+        if g.max_sideslip_mps is not None:
+            r01, r11 = 2 * (qx * qy - qw * qz), 1 - 2 * (qx * qx + qz * qz)
+            slip = np.abs(r01 * w[:, 0] + r11 * w[:, 1] + r21 * w[:, 2])
+            checks.append(("sliding", "sideways speed", slip, g.max_sideslip_mps, "m/s"))
+        if g.floor_z_m is not None and g.max_impact_mps is not None:
+            impact = np.where(S[:, self._qadr + 2] < g.floor_z_m, -w[:, 2], 0.0)
+            checks.append(("crashed", "descent speed at the floor", impact, g.max_impact_mps, "m/s"))
+        first = None
+        for cause, what, x, lim, unit in checks:
+            bad = np.flatnonzero(x > lim)
+            if bad.size and (first is None or bad[0] < first[0]):
+                first = (int(bad[0]), cause, f"{what} {x[bad[0]]:.4g} {unit} beyond the {self.kind}'s limit "
+                                             f"{lim:g} {unit}")
+        if first is not None:
+            i, cause, detail = first
+            raise PhysicsGuardError(self.kind, float(np.broadcast_to(t, len(S))[i]), cause, detail)
 
     def _check(self, S: NDArray, what: str) -> None:
         if not np.isfinite(S).all():

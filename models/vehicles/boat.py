@@ -69,6 +69,7 @@ from numpy.typing import NDArray
 from alignlab.models.errors import ConfigError
 from alignlab.models.vehicles import waves
 from alignlab.models.vehicles.base import (
+    GuardLimits,
     MujocoVehicle,
     _hold_equalities,
     _mj_step,
@@ -280,6 +281,10 @@ class Boat(MujocoVehicle):
     #: plan limits: 7 m/s (13.6 kn, below the ~8 m/s top speed at full thrust); 0.8 m/s^2 (thrust
     #: 6 kN / (3500 kg + added mass), minus resistance); turns from 1 m/s (a rudder needs flow), on
     #: a circle of at least 2 boat lengths, at most 15 deg/s
+    #: physics guard (base.GuardLimits): heeled past 60 deg or trimmed past 30 deg: capsized (the
+    #: launch's righting arm is gone well before; ISO 12217-1 asks 60 deg+ range of stability of the
+    #: open boats it covers)
+    GUARD = GuardLimits(max_roll_deg=60.0, max_pitch_deg=30.0, tilt_cause="capsized")
     LIMITS = VehicleLimits(
         noun="the boat", max_speed_mps=7.0, max_accel_mps2=0.8, max_decel_mps2=0.8, min_turn_speed_mps=1.0,
         min_turn_radius_m=2.0 * LENGTH_M, max_yaw_rate_dps=15.0,
@@ -394,6 +399,7 @@ class Boat(MujocoVehicle):
             n = int(round(settle_s * self.physics_hz))
             S = np.empty((n, self._nstate))
             self._run(np.zeros((n, self._nctrl)), S, -n)
+            self.guard(S, (np.arange(n) + 1 - n) * self.physics_dt)   # the pre-roll too (t < 0)
             self._capture_state()
 
         # helmsman state (the plan's own state is in self._schedule)

@@ -53,6 +53,7 @@ from numpy.typing import NDArray
 from alignlab.models.errors import ConfigError, SimulationError
 from alignlab.models.rotations import dcm_to_quat, euler_to_dcm
 from alignlab.models.vehicles.base import (
+    GuardLimits,
     MujocoVehicle,
     _hold_equalities,
     _mj_step,
@@ -163,6 +164,10 @@ class Car(MujocoVehicle):
     wheel_radius_m = 0.31
     MAX_STEER_RAD = 0.60            # usable steering lock (actuator range 0.65)
     #: plan limits: 0.8 g of grip in a turn, 3.5 m/s^2 of rear-drive traction, 90 % of the steering lock
+    #: physics guard (base.GuardLimits): rolled or pitched past 50 deg (slopes are at most 20 deg),
+    #: the body 0.3 m off its rest height (the suspension travel is a few cm), sliding sideways at
+    #: 2 m/s (a planned turn's CoM side speed is below 1 m/s)
+    GUARD = GuardLimits(max_roll_deg=50.0, max_pitch_deg=50.0, max_rise_m=0.3, max_sideslip_mps=2.0)
     LIMITS = VehicleLimits(
         noun="a car", max_speed_mps=60.0, max_accel_mps2=3.5, max_decel_mps2=3.5, min_turn_speed_mps=0.5,
         max_lateral_accel_mps2=0.8 * G0, min_turn_radius_m=wheelbase_m / math.tan(0.9 * MAX_STEER_RAD),
@@ -262,6 +267,7 @@ class Car(MujocoVehicle):
         # rear axle above the floor point under the IMU, wheels touching the floor
         spec.body("chassis").pos = C_floor @ np.array([-imu[0], -imu[1], self.wheel_radius_m])
         spec.body("chassis").quat = dcm_to_quat(C_floor)
+        self.support_normal = C_floor[:, 2].copy()          # the floor's normal (physics guard)
         return spec.compile()
 
     def _settle(self, settle_s: float) -> None:

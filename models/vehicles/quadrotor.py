@@ -60,6 +60,7 @@ from numpy.typing import NDArray
 
 from alignlab.models.errors import ConfigError, SimulationError
 from alignlab.models.vehicles.base import (
+    GuardLimits,
     MujocoVehicle,
     _hold_equalities,
     _mj_step,
@@ -211,6 +212,9 @@ class Quadrotor(MujocoVehicle):
     _force_fn = _quad_forces
 
     #: plan limits: a coordinated turn banks at most 80 % of the 30 deg tilt limit
+    #: physics guard (base.GuardLimits): tilted past 75 deg (the attitude loop cannot recover), or at
+    #: the floor (CoM below 0.16 m: the feet touching) descending faster than 1 m/s
+    GUARD = GuardLimits(max_roll_deg=75.0, max_pitch_deg=75.0, floor_z_m=0.16, max_impact_mps=1.0)
     LIMITS = VehicleLimits(
         noun="the quadrotor", max_speed_mps=15.0, max_accel_mps2=4.0, max_decel_mps2=4.0, min_turn_speed_mps=0.5,
         max_lateral_accel_mps2=G0 * math.tan(TILT_MAX_RAD) * 0.8,
