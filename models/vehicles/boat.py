@@ -67,7 +67,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from alignlab.models.errors import ConfigError
-from alignlab.models.vehicles import waves
+from alignlab.models.vehicles import hulls, waves
 from alignlab.models.vehicles.base import (
     GuardLimits,
     MujocoVehicle,
@@ -89,9 +89,7 @@ RHO_AIR = 1.225               # kg/m^3, ISA sea level
 # ----------------------------------------------------------------- hull numbers
 LENGTH_M, BEAM_M, KG_M = 8.0, 2.6, 0.70
 C_WP = 0.8                    # waterplane coefficient of a small planing/displacement launch
-N_LONG, N_TRANS = 4, 3        # buoyancy columns
-COL_DEPTH_M = 1.2             # keel to gunwale: a column cannot push more than this
-COL_DAMP_NSPM = 1480.0        # per column: heave damping ratio ~0.3 (see module docstring)
+N_LONG, N_TRANS = hulls.LAUNCH.n_long, hulls.LAUNCH.n_trans   # buoyancy strips of the launch
 X_U, X_UU = 150.0, 80.0       # surge resistance, N s/m and N s^2/m^2
 Y_V, Y_VV = 2500.0, 0.5 * RHO_WATER * 1.0 * LENGTH_M * 0.3   # sway, 0.3 m mean lateral draft
 N_R, N_RR = 20000.0, 30000.0  # yaw damping, N m s and N m s^2
@@ -103,11 +101,56 @@ WIND_CDA_M2, Z_WIND_M = 6.0, 1.0
 MOOR_K, MOOR_C = 2000.0, 2000.0
 X_BOW_M = 3.5
 
+
+def hull_coefficients(h: hulls.Hull, part: dict) -> dict[str, float]:
+    """Resistance, manoeuvring, wind and mooring coefficients of a hull: the launch's own (the
+    constants above), the others scaled from them (``hulls`` module docstring)."""
+    if h.name == "launch":
+        return {"X_U": X_U, "X_UU": X_UU, "Y_V": Y_V, "Y_VV": Y_VV, "N_R": N_R, "N_RR": N_RR, "Z_HYDRO": Z_HYDRO_M,
+                "X_RUDDER": X_RUDDER_M, "C_DELTA": C_DELTA, "K_SLIP": K_SLIP, "WIND_CDA": WIND_CDA_M2,
+                "Z_WIND": Z_WIND_M, "MOOR_K": MOOR_K, "MOOR_C": MOOR_C, "X_BOW": X_BOW_M, "THRUST": (-3000.0, 6000.0),
+                "BOW": 1500.0, "ROTATE_DPS": 6.0, "GAIN": 1.0}
+    mr, lr = h.mass_kg / hulls.LAUNCH.mass_kg, h.length_m / hulls.LAUNCH.length_m
+    T, kg = part["draft_m"], part["kg_m"]
+    xu, xuu = X_U * mr / math.sqrt(lr), X_UU * mr / lr
+    thrust = xu * 8.0 + xuu * 64.0                          # top speed ~8 m/s, as the launch
+    c_delta = 0.5 * RHO_WATER * h.rudder_area_m2 * 3.0
+    k_slip = 1.0 / (RHO_WATER * h.prop_disk_m2)
+    x_r = -0.5 * h.length_m
+    # yaw damping: the design turn (radius turn_radius_L L at 5 m/s) takes half the rudder
+    u = 5.0
+    r = u / (h.turn_radius_L * h.length_m)
+    n_r = 0.5 * abs(x_r) * c_delta * (u * u + k_slip * (xu * u + xuu * u * u)) * 0.6 / r
+    rot = 6.0 / math.sqrt(lr)
+    x_bow = 0.4375 * h.length_m
+    a_side = h.length_m * (h.depth_m - T) + (h.super_x_m[1] - h.super_x_m[0]) * h.super_height_m
+    a_front = h.beam_m * (h.depth_m - T) + 2 * h.super_half_breadth_m * h.super_height_m
+    return {"X_U": xu, "X_UU": xuu, "Y_V": Y_V * mr / math.sqrt(lr), "Y_VV": 0.5 * RHO_WATER * h.length_m * T,
+            "N_R": n_r, "N_RR": 0.0, "Z_HYDRO": 0.5 * T - kg, "X_RUDDER": x_r, "C_DELTA": c_delta, "K_SLIP": k_slip,
+            "WIND_CDA": 0.8 * 0.5 * (a_side + a_front), "Z_WIND": h.depth_m - kg + 0.5 * h.super_height_m,
+            "MOOR_K": MOOR_K * mr / lr, "MOOR_C": MOOR_C * mr / math.sqrt(lr), "X_BOW": x_bow,
+            "THRUST": (-0.5 * thrust, thrust), "BOW": 2.0 * n_r * math.radians(rot) / x_bow, "ROTATE_DPS": rot,
+            "GAIN": 1.0 / math.sqrt(lr)}
+
+
+def hull_limits(h: hulls.Hull) -> VehicleLimits:
+    """The plan limits of a hull: the launch's :attr:`Boat.LIMITS`; the others accelerate at half their
+    thrust over their mass (with the added mass) and turn on ``turn_radius_L`` boat lengths."""
+    part = hulls.particulars(h)
+    c = hull_coefficients(h, part)
+    acc = min(0.8, 0.5 * c["THRUST"][1] / (h.mass_kg * (1 + h.a_horiz)))
+    return dataclasses.replace(Boat.LIMITS, noun=f"the {h.name}", max_accel_mps2=round(acc, 3),
+                               max_decel_mps2=round(acc, 3), min_turn_radius_m=h.turn_radius_L * h.length_m,
+                               max_yaw_rate_dps=round(15.0 / math.sqrt(h.length_m / 8.0), 2),
+                               turn_radius_why=f"a turning circle of {h.turn_radius_L:g} lengths: the rudder")
+
 # parameter vector of the kernel
 (P_RHOG, P_NPTS, P_AREA, P_DMAX, P_CDAMP, P_CURX, P_CURY, P_XU, P_XUU, P_YV, P_YVV, P_NR, P_NRR, P_XR, P_CDELTA,
  P_KSLIP, P_ZH, P_WINDX, P_WINDY, P_WINDK, P_ZW, P_MOORED, P_ANCHX, P_ANCHY, P_MK, P_MC, P_XBOW, P_IRUD, P_ITHR,
- P_NL, P_NT, P_DX, P_DY, P_Z0) = range(34)
-P_SCR = 40                    # scratch: wave elevation and its rate at each column
+ P_NL, P_NT, P_DX, P_DY, P_Z0, P_K3, P_K4, P_K5, P_FADE, P_B44Q) = range(39)
+#: then, per strip (n of them): wave elevation, its rate, the strip's height (keel to its top), and
+#: scratch (wet weight, foot offset x, y)
+P_SCR = 40
 
 
 @numba.njit(nogil=True, cache=True)
@@ -120,7 +163,7 @@ def _boat_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
     fx = fy = fz = 0.0
     tx = ty = tz = 0.0
     nw = W.shape[0]
-    area, dmax, cd, rhog = P[P_AREA], P[P_DMAX], P[P_CDAMP], P[P_RHOG]
+    area, fade, rhog = P[P_AREA], P[P_FADE], P[P_RHOG]
     nl, nt = int(P[P_NL]), int(P[P_NT])
     dx, dy, z0 = P[P_DX], P[P_DY], P[P_Z0]
     x0, y0 = -0.5 * (nl - 1) * dx, -0.5 * (nt - 1) * dy
@@ -141,6 +184,7 @@ def _boat_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
         s = amp * om * c0                                 # horizontal orbital velocity at the surface
         ux += s * dn
         uy += s * dw
+        amp *= W[j, 6]                                    # Froude-Krylov at the keel: a e^(-k T)
         th = th0 + k * (x0 * al + y0 * be + z0 * ga)
         er, ei = math.cos(th), math.sin(th)
         xr, xi = math.cos(k * dx * al), math.sin(k * dx * al)
@@ -154,32 +198,70 @@ def _boat_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
                 n += 1
                 pr, pi = pr * yr - pi * yi, pr * yi + pi * yr
             er, ei = er * xr - ei * xi, er * xi + ei * xr
+    # buoyancy: body-fixed vertical strips from the keel plane up to the deck / superstructure top,
+    # each submerged along its axis by (depth of its foot) / cos(tilt), pushing up at the centroid of
+    # its submerged part; damping on the relative vertical velocity, split into its heave, roll and
+    # pitch parts (mean and slopes over the wet strips), each with its own coefficient
+    ezx, ezy, ezz = r02, r12, r22                         # the body z axis in the world
+    cz_tilt = max(ezz, 0.1)
+    s1 = sx = sy = n1 = nx = ny = 0.0
     n = 0
     for a in range(nl):
         bx = x0 + a * dx
         for c in range(nt):
             by = y0 + c * dy
             bz = z0
-            ox = r00 * bx + r01 * by + r02 * bz          # column foot relative to the CoM, world
+            ox = r00 * bx + r01 * by + r02 * bz          # strip foot relative to the CoM, world
             oy = r10 * bx + r11 * by + r12 * bz
             oz = r20 * bx + r21 * by + r22 * bz
             eta, etadot = P[P_SCR + n], P[P_SCR + npt + n]
-            n += 1
+            hgt = P[P_SCR + 2 * npt + n]
             d = eta - (pz + oz)
-            if d <= 0.0:
-                continue
-            if d > dmax:
-                d = dmax
-            # vertical velocity of the column foot: v + R (w x b)
-            cx = wy * bz - wz * by
-            cy = wz * bx - wx * bz
-            cz = wx * by - wy * bx
-            wpt = vz + r20 * cx + r21 * cy + r22 * cz
-            # (damping fades in over the first 5 cm of immersion: no force jump at the surface)
-            f = rhog * area * d - cd * (wpt - etadot) * min(1.0, d / 0.05)
-            fz += f                                       # vertical: same moment anywhere on the column
-            tx += oy * f
-            ty -= ox * f
+            wt = 0.0
+            if d > 0.0:
+                sub = min(d / cz_tilt, hgt)               # submerged length along the strip
+                f = rhog * area * sub
+                fz += f                                   # vertical: its moment is set by the centroid
+                tx += (oy + 0.5 * sub * ezy) * f
+                ty -= (ox + 0.5 * sub * ezx) * f
+                # vertical velocity of the foot relative to the surface: v + R (w x b) - d eta/dt
+                cx = wy * bz - wz * by
+                cy = wz * bx - wx * bz
+                cz = wx * by - wy * bx
+                rel = vz + r20 * cx + r21 * cy + r22 * cz - etadot
+                wt = min(1.0, d / fade)                   # fades in over the first cm: no jump at the surface
+                s1 += wt * rel
+                sx += wt * bx * rel
+                sy += wt * by * rel
+                n1 += wt
+                nx += wt * bx * bx
+                ny += wt * by * by
+            P[P_SCR + 3 * npt + n] = wt
+            P[P_SCR + 4 * npt + n] = ox
+            P[P_SCR + 5 * npt + n] = oy
+            n += 1
+    if n1 > 0.0:
+        mean = s1 / n1
+        slx = sx / nx if nx > 0.0 else 0.0
+        sly = sy / ny if ny > 0.0 else 0.0
+        k3, k4, k5 = P[P_K3], P[P_K4], P[P_K5]
+        n = 0
+        for a in range(nl):
+            bx = x0 + a * dx
+            for c in range(nt):
+                by = y0 + c * dy
+                wt = P[P_SCR + 3 * npt + n]
+                if wt > 0.0:
+                    f = -wt * (k3 * mean + k5 * slx * bx + k4 * sly * by)
+                    fz += f
+                    tx += P[P_SCR + 5 * npt + n] * f
+                    ty -= P[P_SCR + 4 * npt + n] * f
+                n += 1
+    # quadratic (viscous, bilge-keel) roll damping about the body x axis
+    mq = -P[P_B44Q] * wx * abs(wx)
+    tx += r00 * mq
+    ty += r10 * mq
+    tz += r20 * mq
     # velocity relative to the water (current + orbital velocity at the CoM)
     rx, ry, rz = vx - ux, vy - uy, vz
     ub = r00 * rx + r10 * ry + r20 * rz                   # relative velocity in the hull frame
@@ -266,6 +348,8 @@ class Boat(MujocoVehicle):
     wave_height_m, regular_period_s : float -- an additional regular wave (height 0 = none).
     wind_nw_mps : (2,) m/s -- wind velocity over ground, North and West.
     moored : bool -- held at the bow by a mooring (spring-damper to the initial bow position).
+    hull : ``launch`` | ``workboat`` | ``ship`` -- the vessel (:mod:`.hulls`).
+    wave_spreading_s : float -- cos-2s directional spreading of the irregular sea (0: long-crested).
     physics_hz, control_hz : float, Hz.
     gravity_mps2 : float, m/s^2.
     settle_s : float, s -- pre-roll before t = 0 (waves, steady heel under air and water drag, mooring):
@@ -295,7 +379,8 @@ class Boat(MujocoVehicle):
     DRIFTING = dataclasses.replace(LIMITS, manoeuvres=("hold", "cruise"),
                                    refusal="the boat's engine is off (vehicle.engine = false)")
     OPTION_RANGES = {**MujocoVehicle.OPTION_RANGES, "wave_from_deg": (-360, 360), "wave_height_m": (0, 10),
-                     "regular_period_s": (1, 30), "settle_s": (0, 600)}
+                     "regular_period_s": (1, 30), "settle_s": (0, 600),
+                     "wave_spreading_s": (0, 100)}
     STOP_DECEL_MPS2 = 0.5         # a hold while moving: speed through the water ramps down
     ROTATE_RATE_DPS = 6.0         # bow thruster: 1.5 kN x 3.5 m against the yaw damping
     #: irregular-sea components: 24 random frequencies in [0.5, 4] omega_p (cost ~1 us per physics step)
@@ -309,16 +394,24 @@ class Boat(MujocoVehicle):
                  current_nw_mps=(0.0, 0.0), sea_state: int = 0, wave_spectrum: str = "pierson-moskowitz",
                  wave_period_s: float | None = None, wave_from_deg: float = 45.0, wave_height_m: float = 0.0,
                  regular_period_s: float = 5.0, wind_nw_mps=(0.0, 0.0), moored: bool = False,
+                 hull: str = "launch", wave_spreading_s: float = 10.0,
                  physics_hz: float = 1000.0, control_hz: float = 20.0, gravity_mps2: float = G0,
                  settle_s: float = 30.0, rng: np.random.Generator | None = None, solver: dict | None = None):
         cur = check_vec2(current_nw_mps, "vehicle.current_nw_mps", 5.0)
         wind = check_vec2(wind_nw_mps, "vehicle.wind_nw_mps", 40.0)
         hs = waves.sea_state_hs_m(sea_state)
         self._check_ranges(heading_deg=heading_deg, wave_from_deg=wave_from_deg, wave_height_m=wave_height_m,
-                           regular_period_s=regular_period_s, gravity_mps2=gravity_mps2, settle_s=settle_s)
+                           regular_period_s=regular_period_s, gravity_mps2=gravity_mps2, settle_s=settle_s,
+                           wave_spreading_s=wave_spreading_s)
         if wave_period_s is not None and not (isinstance(wave_period_s, (int, float)) and 1 <= wave_period_s <= 30):
             raise ConfigError(f"vehicle.wave_period_s must be in [1, 30], got {wave_period_s!r}",
                               key="vehicle.wave_period_s")
+        self.hull = self.check_hull(hull)
+        h = hulls.HULLS[self.hull]
+        self.particulars = part = hulls.particulars(h, gravity_mps2)
+        self._c = c = hull_coefficients(h, part)
+        self.GUARD = GuardLimits(max_roll_deg=h.max_roll_deg, max_pitch_deg=h.max_pitch_deg, tilt_cause="capsized")
+        self.length_m, self.kg_m = h.length_m, part["kg_m"]
         self.heading0_rad = math.radians(heading_deg)
         self.engine = bool(engine)
         self.engine_on = self.engine
@@ -326,30 +419,38 @@ class Boat(MujocoVehicle):
         self.wind_nw_mps = wind
         self.sea_state = int(sea_state)
         self.moored = bool(moored)
-        self.limits = self.plan_limits(engine=self.engine)
+        self.limits = self.plan_limits(engine=self.engine, hull=self.hull)
         check_plan(list(manoeuvres), self.limits)
+        gain = c["GAIN"]
+        self.K_HEADING, self.K_RATE = Boat.K_HEADING * gain, Boat.K_RATE * gain
+        self.ROTATE_RATE_DPS = c["ROTATE_DPS"]
+        self.STOP_DECEL_MPS2 = min(Boat.STOP_DECEL_MPS2, self.limits.max_decel_mps2)
 
-        # waves
+        # waves: components down to twice the strip spacing (what the strips resolve)
         self.hs_m = hs
         self.tp_s = float(wave_period_s) if wave_period_s is not None else (waves.peak_period_s(hs) if hs else 0.0)
-        spacing = LENGTH_M / N_LONG
+        spacing = h.length_m / h.n_long
         comps = [waves.irregular_sea(hs, self.tp_s, wave_from_deg, rng, spectrum=wave_spectrum,
                                      n_components=self.N_WAVE_COMPONENTS, min_wavelength_m=2.0 * spacing,
-                                     g=gravity_mps2) if hs > 0 else np.zeros((0, 6)),
+                                     g=gravity_mps2, spreading_s=wave_spreading_s) if hs > 0 else np.zeros((0, 6)),
                  waves.regular_wave(wave_height_m, regular_period_s, wave_from_deg, g=gravity_mps2)]
         self.wave_components = np.concatenate(comps)
 
-        model = self._load_spec(gravity_mps2, solver).compile()
+        spec = self._load_spec(gravity_mps2, solver)
+        if h.name != "launch":
+            self._scale_spec(spec, h, part)
+        model = spec.compile()
         self._init_sim(model, manoeuvres, physics_hz, control_hz)
         m = model
         self.mass_kg = float(m.body_mass[1])
         I = np.array(m.body_inertia[1], dtype=float)
         dof = m.jnt_dofadr[0]
-        # added mass as armature (boat.xml): surge/sway 0.2 m, heave 0.5 m, rotations +20 %
-        m.dof_armature[dof:dof + 6] = [0.2 * self.mass_kg, 0.2 * self.mass_kg, 0.5 * self.mass_kg, *(0.2 * I)]
+        # added mass as armature: surge/sway (world axes: one value), heave, roll, pitch, yaw
+        ah = h.a_horiz * self.mass_kg
+        m.dof_armature[dof:dof + 6] = [ah, ah, h.a33 * self.mass_kg, h.a44 * I[0], h.a55 * I[1], h.a55 * I[2]]
         mujoco.mj_setConst(m, self.data)             # MuJoCo caches the mass matrix constants at compile
-        self._m_eff = 1.2 * self.mass_kg
-        self._Iz_eff = 1.2 * float(I[2])
+        self._m_eff = (1 + h.a_horiz) * self.mass_kg
+        self._Iz_eff = (1 + h.a55) * float(I[2])
         self._a_thr = m.actuator("thruster").id
         self._a_bow = m.actuator("bow_thruster").id
         self._a_rud = m.actuator("rudder").id
@@ -358,36 +459,50 @@ class Boat(MujocoVehicle):
         self.rudder_max_rad = float(m.actuator_ctrlrange[self._a_rud][1])
 
         # kernel parameters
-        self.waterplane_area_m2 = C_WP * LENGTH_M * BEAM_M
+        npt = h.n_long * h.n_trans
+        self.waterplane_area_m2 = part["waterplane_area_m2"]
         self.draft_m = self.mass_kg / (RHO_WATER * self.waterplane_area_m2)
-        P = np.zeros(P_SCR + 2 * N_LONG * N_TRANS)
+        P = np.zeros(P_SCR + 6 * npt)
         P[P_RHOG] = RHO_WATER * gravity_mps2
-        P[P_NPTS] = N_LONG * N_TRANS
-        P[P_AREA] = self.waterplane_area_m2 / (N_LONG * N_TRANS)
-        P[P_DMAX] = COL_DEPTH_M
-        P[P_CDAMP] = COL_DAMP_NSPM
+        P[P_NPTS] = npt
+        P[P_AREA] = self.waterplane_area_m2 / npt
         P[P_CURX], P[P_CURY] = cur
-        P[[P_XU, P_XUU, P_YV, P_YVV, P_NR, P_NRR]] = X_U, X_UU, Y_V, Y_VV, N_R, N_RR
-        P[P_XR], P[P_CDELTA], P[P_KSLIP], P[P_ZH] = X_RUDDER_M, C_DELTA, K_SLIP, Z_HYDRO_M
+        P[[P_XU, P_XUU, P_YV, P_YVV, P_NR, P_NRR]] = c["X_U"], c["X_UU"], c["Y_V"], c["Y_VV"], c["N_R"], c["N_RR"]
+        P[P_XR], P[P_CDELTA], P[P_KSLIP], P[P_ZH] = c["X_RUDDER"], c["C_DELTA"], c["K_SLIP"], c["Z_HYDRO"]
         P[P_WINDX], P[P_WINDY] = wind
-        P[P_WINDK] = 0.5 * RHO_AIR * WIND_CDA_M2
-        P[P_ZW] = Z_WIND_M
-        P[P_MK], P[P_MC], P[P_XBOW] = MOOR_K, MOOR_C, X_BOW_M
+        P[P_WINDK] = 0.5 * RHO_AIR * c["WIND_CDA"]
+        P[P_ZW] = c["Z_WIND"]
+        P[P_MK], P[P_MC], P[P_XBOW] = c["MOOR_K"], c["MOOR_C"], c["X_BOW"]
         P[P_IRUD], P[P_ITHR] = self._a_rud, self._a_thr
-        # column feet: cell centres of the N_LONG x N_TRANS waterplane grid, on the keel plane
-        P[P_NL], P[P_NT] = N_LONG, N_TRANS
-        P[P_DX], P[P_DY], P[P_Z0] = LENGTH_M / N_LONG, BEAM_M / N_TRANS, -KG_M
+        # strip feet: cell centres of the n_long x n_trans waterplane grid, on the keel plane
+        P[P_NL], P[P_NT] = h.n_long, h.n_trans
+        P[P_DX], P[P_DY], P[P_Z0] = h.length_m / h.n_long, h.beam_m / h.n_trans, -self.kg_m
+        # damping: heave (on the mean), roll and pitch (on the slopes) of the relative velocity
+        P[P_K3] = part["C33"] / npt
+        P[P_K4] = part["C44"] / part["sum_y2"]
+        P[P_K5] = part["C55"] / part["sum_x2"]
+        P[P_FADE] = 0.25 * part["draft_m"]
+        P[P_B44Q] = part["B44q"]
+        xs, ys = hulls.strip_offsets(h)
+        x_lo, x_hi = h.super_x_m
+        P[P_SCR + 2 * npt:P_SCR + 3 * npt] = [
+            h.depth_m + (h.super_height_m if x_lo <= x <= x_hi and abs(y) <= h.super_half_breadth_m else 0.0)
+            for x in xs for y in ys]
         self._P = P
-        self._W = self.wave_components if len(self.wave_components) else np.zeros((0, 6))
+        # the kernel's components: plus the Froude-Krylov pressure factor at the calm-water keel depth,
+        # e^(-k T): the wave pressure on the flat bottom of a wall-sided strip (its sides carry no
+        # vertical force), i.e. the exact linear vertical Froude-Krylov force on the strips
+        wc = self.wave_components
+        self._W = np.column_stack([wc, np.exp(-wc[:, 1] * self.draft_m)]) if len(wc) else np.zeros((0, 7))
 
         # initial state: calm-water equilibrium (exact), moving with the current
         d = self.data
-        d.qpos[:3] = [0.0, 0.0, KG_M - self.draft_m]
+        d.qpos[:3] = [0.0, 0.0, self.kg_m - self.draft_m]
         half = -0.5 * self.heading0_rad                  # yaw about Up = -heading
         d.qpos[3:7] = [math.cos(half), 0.0, 0.0, math.sin(half)]
         d.qvel[:] = 0.0
         d.qvel[:2] = self._drift_velocity()
-        bow = d.qpos[:2] + X_BOW_M * np.array([math.cos(half * 2), math.sin(half * 2)])
+        bow = d.qpos[:2] + c["X_BOW"] * np.array([math.cos(half * 2), math.sin(half * 2)])
         P[P_ANCHX], P[P_ANCHY] = bow
         P[P_MOORED] = 1.0 if self.moored else 0.0
         if self.moored:
@@ -408,11 +523,71 @@ class Boat(MujocoVehicle):
         self._integral = 0.0
         self._schedule.start(0)
 
+    def righting_arm_m(self, heel_deg) -> NDArray:
+        """The calm-water righting arm GZ (m) of this hull at each heel angle (deg, heel to starboard
+        positive): the strips' buoyancy at the sinkage that carries the weight (bisection), its moment
+        about the centre of gravity over the weight.  Positive: the hull rights itself."""
+        heel = np.atleast_1d(np.asarray(heel_deg, dtype=float))
+        out = np.empty(heel.shape)
+        P = self._P.copy()
+        W = np.zeros((0, 6))
+        ctrl = np.zeros(self.model.nu)
+        xfrc = np.zeros((self.model.nbody, 6))
+        weight = self.mass_kg * float(-self.model.opt.gravity[2])
+        qvel = np.zeros(6)
+        for i, a in enumerate(np.radians(heel)):
+            q = np.array([0.0, 0.0, 0.0, math.cos(a / 2), math.sin(a / 2), 0.0, 0.0])
+            lo, hi = -3.0 * self.length_m, 3.0 * self.length_m    # CoM height: deep (floats up) .. flying
+            for _ in range(80):
+                q[2] = 0.5 * (lo + hi)
+                _boat_forces(0.0, q, qvel, ctrl, P, W, qvel, xfrc)
+                lo, hi = (q[2], hi) if xfrc[1, 2] > weight else (lo, q[2])
+            _boat_forces(0.0, q, qvel, ctrl, P, W, qvel, xfrc)
+            out[i] = -xfrc[1, 3] / weight                            # heel about +x: righting moment is -x
+        return out
+
+    @staticmethod
+    def check_hull(hull: object) -> str:
+        """The hull name, or ConfigError naming ``vehicle.hull``."""
+        if hull not in hulls.HULLS:
+            raise ConfigError(f"vehicle.hull must be one of {', '.join(hulls.HULLS)}, got {hull!r}", key="vehicle.hull")
+        return str(hull)
+
+    @staticmethod
+    def _scale_spec(spec: mujoco.MjSpec, h: hulls.Hull, part: dict) -> None:
+        """``boat.xml`` (the launch) resized to hull ``h``: mass and inertia, the hull and superstructure
+        boxes, the actuators' sites and ranges, the sensor sites (IMU low amidships, GNSS on the mast)."""
+        c = hull_coefficients(h, part)
+        L, B, D, kg = h.length_m, h.beam_m, h.depth_m, part["kg_m"]
+        body = spec.body("hull")
+        body.mass = h.mass_kg
+        body.inertia = [part["I_xx"], part["I_yy"], part["I_zz"]]
+        spec.geom("hull").size = [L / 2, B / 2, D / 2]
+        spec.geom("hull").pos = [0.0, 0.0, D / 2 - kg]
+        x0, x1 = h.super_x_m
+        spec.geom("cabin").size = [(x1 - x0) / 2, h.super_half_breadth_m, h.super_height_m / 2]
+        spec.geom("cabin").pos = [(x0 + x1) / 2, 0.0, D - kg + h.super_height_m / 2]
+        top = D - kg + h.super_height_m
+        sites = {"imu": [h.imu_x_m, 0.0, 0.3 * D - kg], "gnss": [(x0 + x1) / 2, 0.0, top + h.mast_m],
+                 "antenna1": [(x0 + x1) / 2 + 2.0, 0.0, top + 0.5], "antenna2": [(x0 + x1) / 2 - 2.0, 0.0, top + 0.5],
+                 "magnetometer": [(x0 + x1) / 2, 0.0, top + 1.0], "dvl": [h.imu_x_m, 0.0, -kg],
+                 "thruster": [-L / 2, 0.0, -kg + 0.4 * part["draft_m"]], "bow_thruster": [c["X_BOW"], 0.0, -kg + 0.5],
+                 "rudder": [-L / 2, 0.0, -kg + 0.5 * part["draft_m"]]}
+        for name, pos in sites.items():
+            spec.site(name).pos = pos
+        spec.actuator("thruster").ctrlrange = list(c["THRUST"])
+        spec.actuator("bow_thruster").ctrlrange = [-c["BOW"], c["BOW"]]
+        spec.actuator("thruster").dynprm[0] = 0.5 * math.sqrt(L / 8.0)
+        spec.actuator("bow_thruster").dynprm[0] = 0.3 * math.sqrt(L / 8.0)
+
     # ------------------------------------------------------------------ model
     @classmethod
-    def plan_limits(cls, *, engine: bool = True, **_: object) -> VehicleLimits:
-        """:attr:`LIMITS`, or :attr:`DRIFTING` with the engine off."""
-        return cls.LIMITS if engine else cls.DRIFTING
+    def plan_limits(cls, *, engine: bool = True, hull: str = "launch", **_: object) -> VehicleLimits:
+        """:attr:`LIMITS` (the launch; the other hulls: :func:`hull_limits`), or :attr:`DRIFTING` with the
+        engine off."""
+        lim = cls.LIMITS if hull == "launch" else hull_limits(hulls.HULLS[cls.check_hull(hull)])
+        return lim if engine else dataclasses.replace(lim, manoeuvres=cls.DRIFTING.manoeuvres,
+                                                      refusal=cls.DRIFTING.refusal)
 
     def _drift_velocity(self) -> NDArray:
         """Steady drift velocity over ground (North, West; m/s) in calm water: water drag on the
@@ -422,12 +597,14 @@ class Boat(MujocoVehicle):
         c, w = np.array(self.current_nw_mps), np.array(self.wind_nw_mps)
         ch, sh = math.cos(self.heading0_rad), math.sin(self.heading0_rad)
         ex, ey = np.array([ch, -sh]), np.array([sh, ch])        # hull x, y axes in (North, West)
-        kw = 0.5 * RHO_AIR * WIND_CDA_M2
+        k = self._c
+        kw = 0.5 * RHO_AIR * k["WIND_CDA"]
 
         def net(v):
             r = v - c
             ub, vb = r @ ex, r @ ey
-            Fw = -(X_U * ub + X_UU * ub * abs(ub)) * ex - (Y_V * vb + Y_VV * vb * abs(vb)) * ey
+            Fw = (-(k["X_U"] * ub + k["X_UU"] * ub * abs(ub)) * ex
+                  - (k["Y_V"] * vb + k["Y_VV"] * vb * abs(vb)) * ey)
             a = w - v
             return Fw + kw * np.linalg.norm(a) * a
 
@@ -472,21 +649,22 @@ class Boat(MujocoVehicle):
         err = v_ref - u
         self._integral = min(2.0, max(-2.0, self._integral + err * self._dtc))
         a_cmd = a_ref + self.KP_SPEED * err + self.KI_SPEED * self._integral
-        thrust = X_U * v_ref + X_UU * v_ref * abs(v_ref) + self._m_eff * a_cmd
+        k = self._c
+        thrust = k["X_U"] * v_ref + k["X_UU"] * v_ref * abs(v_ref) + self._m_eff * a_cmd
         lo, hi = self.thrust_range_n
         thrust = min(hi, max(lo, thrust))
         # heading: yaw-rate demand, then the yaw moment (damping feed-forward + rate loop)
         r_d = psidot_ref + self.K_HEADING * wrap_angle_rad(psi_ref - psi)
         r_d = max(-math.radians(20.0), min(math.radians(20.0), r_d))
         yaw_d, yaw = -r_d, -psidot                    # about Up (NWU)
-        moment = N_R * yaw_d + N_RR * yaw_d * abs(yaw_d) + self._Iz_eff * self.K_RATE * (yaw_d - yaw)
-        flow = u * abs(u) + K_SLIP * max(thrust, 0.0)
+        moment = k["N_R"] * yaw_d + k["N_RR"] * yaw_d * abs(yaw_d) + self._Iz_eff * self.K_RATE * (yaw_d - yaw)
+        flow = u * abs(u) + k["K_SLIP"] * max(thrust, 0.0)
         rudder, bow = 0.0, 0.0
         if kind != "rotate" and flow > 1.0:
-            rudder = moment / (X_RUDDER_M * C_DELTA * flow)
+            rudder = moment / (k["X_RUDDER"] * k["C_DELTA"] * flow)
             rudder = max(-self.rudder_max_rad, min(self.rudder_max_rad, rudder))
         else:
-            bow = moment / X_BOW_M
+            bow = moment / k["X_BOW"]
             bow = max(self.bow_range_n[0], min(self.bow_range_n[1], bow))
         self._u[self._a_thr] = thrust
         self._u[self._a_rud] = rudder

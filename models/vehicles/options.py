@@ -54,6 +54,10 @@ class BoatOptions(_Options):
     regular_period_s: float = Field(5.0, ge=1.0, le=30.0)
     wind_nw_mps: WindNW = (0.0, 0.0)
     moored: bool = False
+    hull: Literal["launch", "workboat", "ship"] = Field(
+        "launch", description="8 m launch, 30 m workboat or 100 m ship (alignlab.models.vehicles.hulls)")
+    wave_spreading_s: float = Field(10.0, ge=0.0, le=100.0,
+                                    description="cos-2s directional spreading of the sea (0: long-crested)")
 
 
 class QuadrotorOptions(_Options):

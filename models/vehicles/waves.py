@@ -29,7 +29,12 @@ Pierson-Moskowitz relations ``Hs = 0.2093 U^2 / g`` and
 ``wp = 0.8774 g / U`` (U: wind speed at 19.5 m): ``Tp = 4.998 sqrt(Hs)``
 (s, Hs in m).
 
-Limits: no wave spreading (long-crested), no breaking, no second-order
+Directional spreading (``spreading_s`` > 0): each component travels in its own direction,
+drawn from the cos-2s distribution ``D(theta) ~ cos^(2s)((theta - theta_0) / 2)`` about the
+mean direction (Longuet-Higgins et al. 1963; DNV-RP-C205 (2010) 3.5.8: wind seas s ~ 5-15,
+swell s > 25), the random-direction method: a short-crested sea whose head seas roll and yaw a hull.
+
+Limits: no breaking, no second-order
 (Stokes) drift; components shorter than ``min_wavelength_m`` (the hull's
 buoyancy-point spacing, which could not resolve them) are dropped after the
 spectrum has been normalised, so the simulated sea is slightly calmer than
@@ -105,7 +110,7 @@ def _direction(from_deg: float) -> tuple[float, float]:
 
 def irregular_sea(hs_m: float, tp_s: float, from_deg: float, rng: np.random.Generator | None, *,
                   spectrum: str = "pierson-moskowitz", n_components: int = 40, min_wavelength_m: float = 0.0,
-                  g: float = G0) -> NDArray:
+                  g: float = G0, spreading_s: float = 0.0) -> NDArray:
     """Wave components of an irregular long-crested sea.
 
     The band ``[0.5, 4] omega_p`` (99.9 % of the Pierson-Moskowitz energy) is cut
@@ -137,8 +142,15 @@ def irregular_sea(hs_m: float, tp_s: float, from_deg: float, rng: np.random.Gene
     a *= (hs_m / 4.0) / math.sqrt(0.5 * float(np.sum(a**2)))
     k = w**2 / g
     keep = 2.0 * math.pi / k >= min_wavelength_m
-    dn, dwst = _direction(from_deg)
-    out = np.column_stack([a, k, w, np.full_like(a, dn), np.full_like(a, dwst), phase])
+    if spreading_s > 0.0:                 # drawn after the frequencies and phases: those do not change
+        th = np.linspace(-math.pi, math.pi, 2001)
+        cdf = np.cumsum(np.cos(0.5 * th) ** (2.0 * spreading_s))
+        cdf = (cdf - cdf[0]) / (cdf[-1] - cdf[0])
+        off = np.degrees(np.interp(rng.uniform(0.0, 1.0, n_components), cdf, th))
+        dn, dwst = np.array([_direction(from_deg + o) for o in off]).T
+    else:
+        dn, dwst = (np.full_like(a, x) for x in _direction(from_deg))
+    out = np.column_stack([a, k, w, dn, dwst, phase])
     return out[keep]
 
 

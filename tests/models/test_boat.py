@@ -89,36 +89,7 @@ def test_calm_water_equilibrium_is_archimedes(calm):
     assert math.degrees(h) == pytest.approx(30.0, abs=1e-3)
 
 
-def test_roll_and_heave_periods_match_the_column_hydrostatics():
-    """Free decay from a 3 deg heel / 5 cm heave vs the closed forms of the column model:
-    K_roll = rho g sum(A y^2) - m g BG, K_heave = rho g A_wp, inertias with the added mass (armature)."""
-    b = Boat(_plan({"hold_s": 30}), engine=False, settle_s=0.0)
-    m, rho, g = b.mass_kg, boat_mod.RHO_WATER, 9.80665
-    A = b.waterplane_area_m2
-    y = 2.6 / 3.0
-    I_wp = A * (2.0 / 3.0) * y**2                                  # 4 x 3 columns, 3 across
-    BG = boat_mod.KG_M - 0.5 * b.draft_m
-    K_roll = rho * g * I_wp - m * g * BG
-    I_roll = 1.2 * b.model.body_inertia[1][0]
-    T_roll = 2 * math.pi * math.sqrt(I_roll / K_roll)
-    T_heave = 2 * math.pi * math.sqrt(1.5 * m / (rho * g * A))
-    for what, T_exp in (("roll", T_roll), ("heave", T_heave)):
-        bb = Boat(_plan({"hold_s": 30}), engine=False, settle_s=0.0)
-        q = bb.state
-        if what == "roll":
-            a = math.radians(3.0) / 2
-            q[3:7] = [math.cos(a), math.sin(a), 0.0, 0.0]
-        else:
-            q[2] += 0.05
-        bb.set_state(q)
-        d = _run(bb, 8)
-        sig = np.degrees(dcm_to_euler(d["C_nb"])[0]) if what == "roll" else d["pos_w"][:, 2]
-        sig = sig - sig[-2000:].mean()
-        up = np.flatnonzero((sig[:-1] < 0) & (sig[1:] >= 0))
-        T_sim = float(np.mean(np.diff(up[:3]))) * DT
-        print(f"{what} period: simulated {T_sim:.3f} s, closed form {T_exp:.3f} s (damped/undamped)")
-        # damping ratio ~0.3 lengthens the period by 1/sqrt(1 - zeta^2) ~ 5 %
-        assert T_sim == pytest.approx(T_exp, rel=0.12)
+# (the free-decay periods of every hull against their closed forms: tests/models/test_boat_hulls.py)
 
 
 # ------------------------------------------------------------------ drift

@@ -11,6 +11,8 @@ import pytest
 
 from alignlab.envs.cli.main import main
 from alignlab.envs.run.montecarlo import McWorker, run_monte_carlo
+from alignlab.envs.run.runner import simulate_truth
+from alignlab.envs.scenario.schema import builtin_dir, load_scenario
 from alignlab.models.errors import PhysicsGuardError
 from alignlab.models.vehicles.boat import Boat
 from alignlab.models.vehicles.car import Car
@@ -131,3 +133,30 @@ def test_cli_exits_1_naming_the_time_and_the_cause(tmp_path, capsys):
 def test_guard_limits_are_per_vehicle():
     assert Boat.GUARD.tilt_cause == "capsized" and Car.GUARD.max_rise_m is not None
     assert Quadrotor.GUARD.max_impact_mps is not None and np.isfinite(Car.GUARD.max_speed_mps)
+
+
+# ------------------------------------------------------------ the built-in scenarios run clear of it
+def _builtin_files():
+    return sorted(builtin_dir().rglob("*.toml"))
+
+
+def _truth_through(path, duration_s=None):
+    """Simulate the truth of a built-in scenario (to ``duration_s``, default its own): the guard is
+    evaluated on the truth, so the sensors and the strategy need not run."""
+    sets = [] if duration_s is None else [f"duration_s={duration_s}"]
+    sc = load_scenario(str(path), sets, None)
+    for _ in simulate_truth(sc).chunks:
+        pass
+
+
+@pytest.mark.parametrize("path", _builtin_files(), ids=lambda p: p.stem)
+def test_builtin_scenarios_start_clear_of_the_guard(path):
+    """Cheap: the settling and the first 5 s of every built-in scenario (the full runs: the slow test)."""
+    _truth_through(path, 5.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", _builtin_files(), ids=lambda p: p.stem)
+def test_builtin_scenarios_run_clear_of_the_guard(path):
+    """Each built-in scenario's truth, once, to its end (boat-sea-state capsized at 398 s before the hulls)."""
+    _truth_through(path)
