@@ -44,7 +44,7 @@ from alignlab.models.rotations import dcm_to_euler
 
 #: modules that define strategies; imported by :func:`get_strategy` / :func:`available`
 _MODULES: tuple[str, ...] = ("alignlab.estimator.alignment.strategies", "alignlab.estimator.alignment.coarse", "alignlab.estimator.alignment.heading",
-                             "alignlab.estimator.alignment.fine")
+                             "alignlab.estimator.alignment.fine", "alignlab.estimator.alignment.at_sea")
 
 #: registered strategies by name
 STRATEGIES: dict[str, type[Strategy]] = {}

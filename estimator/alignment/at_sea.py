@@ -1,0 +1,232 @@
+"""Alignment at sea: a velocity-aided coarse stage on a moving, rolling vessel, then the filter.
+
+``gnss-at-sea`` aligns an INS on a floating hull, underway or drifting, with no still period
+and no zero-velocity update (a floating hull never stands still).
+
+Coarse stage (velocity-aided inertial-frame / optimisation-based alignment: Wu and Pan,
+"Velocity/position integration formula", IEEE TAES 49(2), 2013; Silson, "Coarse alignment of
+a ship's strapdown inertial attitude reference system using velocity loci", IEEE TIM 60(6),
+2011).  The attitude is split as ``C_nb(t) = C_n(t)n0 C_n0b0 C_b0b(t)``: ``C_b0b`` from the
+gyros (the body frame at the start, fixed in inertial space), ``C_n(t)n0`` the Earth's rotation
+of the navigation frame, and the constant ``C_n0b0`` solved from vector pairs.  Integrating the
+velocity equation ``C_nb f = dv/dt + 2 omega_ie x v - g`` in the inertial frames:
+
+* body side ``alpha(t) = int C_b0b f dt`` (the IMU), plus the GNSS lever arm
+  ``C_b0b(t) (omega_b(t) x l) - omega_b(0) x l`` (the antenna on the mast moves with the roll);
+* navigation side ``beta(t) = C_n0n(t) v(t) - v(0) + int C_n0n (omega_ie x v) dt - int C_n0n g dt``
+  with ``v`` the GNSS velocity (the wave orbital accelerations are in both sides and cancel) and
+  ``C_n0n`` integrated at ``omega_ie + omega_en`` (the transport rate of a vessel underway: without
+  it a 10 kn course carries Eq. 21's ``v / (R Omega cos L)``, 0.9 deg, into the heading);
+
+so that ``beta_k = C_n0b0 alpha_k`` at every GNSS epoch k; ``C_n0b0`` is the least-squares
+(Wahba) rotation, by the singular value decomposition of ``sum beta_k alpha_k^T``.  The heading
+is observed through the Earth's rotation of gravity in [n0] (as the inertial-frame gyrocompass,
+Eq. 22-29), whatever the vessel's motion; its sigma: the gyro bias ``eps / (Omega cos L)``, the ARW
+averaged over the window, the levelling coupling ``tan L`` times the tilt sigma and the GNSS
+velocity noise against the East drift of gravity ``g Omega cos L T^2 / 2``.
+
+Fine stage: the error-state filter of the fine strategies (GNSS position and velocity with the
+lever arm; dual-antenna heading updates when ``[dual_antenna]`` is fitted, the heading between
+fixes propagated by the gyros), started at the end of the coarse stage without a still period,
+zero-velocity updates off, its covariance (and the rate its lever-arm terms use) at the IMU rate
+unless ``covariance_rate_hz`` is given.  With a dual antenna the filter starts as soon as the tilt has
+converged (``at_sea_level_s``), from the antennas' heading.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import Field
+
+from alignlab.estimator.alignment.fine import MAX_START_HEADING_SIGMA_DEG, FineOptions, _FineStrategy
+from alignlab.estimator.alignment.strategies import AlignmentContext, Estimate, register
+from alignlab.estimator.nav.kernels import inertial_integrals_kernel
+from alignlab.models.earth import OMEGA_IE, earth_rate_n, normal_gravity, transport_rate_n
+from alignlab.models.rotations import dcm_to_euler, euler_to_dcm, rotvec_to_dcm
+
+_NAN = float("nan")
+
+
+class VelocityAidedCoarse:
+    """The coarse stage (module docstring): feed IMU blocks and GNSS blocks, read :meth:`attitude`."""
+
+    def __init__(self, ctx: AlignmentContext) -> None:
+        self.ctx = ctx
+        self.g = float(normal_gravity(ctx.lat_rad, ctx.h_m))
+        self.w_n = earth_rate_n(ctx.lat_rad)
+        self._dt0 = 1.0 / ctx.imu_rate_hz
+        self._C = np.eye(3)
+        self._V = np.zeros(3)
+        self._P = np.zeros(3)
+        self._prev = np.zeros(6)
+        self._t_imu = _NAN
+        self._t0 = _NAN                 # the first GNSS epoch used: tau = 0
+        self._alpha0 = None
+        self._v0 = None
+        self._last = None               # (tau, C_n0n v x, C_n0n g) of the previous epoch for the trapezoids
+        self._int = np.zeros(3)         # int C_n0n (omega_ie x v - g) dt
+        self._B = np.zeros((3, 3))
+        self._C_n0n = np.eye(3)         # the navigation frame at the last epoch, in [n0]
+        self._w_in = earth_rate_n(ctx.lat_rad)
+        self._v_prev = np.zeros(3)
+        self._tau_last = _NAN
+        self.n_epochs = 0
+        self.sigma_v = 0.05
+        self.C_b0b = np.eye(3)
+        self.t_s = _NAN
+
+    def process(self, t, a, u, gnss) -> None:
+        """One IMU block (increments at times ``t``) and the GNSS block of the same window (or None)."""
+        m = len(t)
+        if not m:
+            return
+        if not math.isfinite(self._t_imu):
+            self._t_imu = float(t[0]) - self._dt0
+        dt = np.diff(np.concatenate([[self._t_imu], t]))
+        Cs, Vs, Ps = np.empty((m, 3, 3)), np.empty((m, 3)), np.empty((m, 3))
+        inertial_integrals_kernel(a, u, dt, self._C, self._prev, self._V, self._P, Cs, Vs, Ps)
+        self._t_imu = float(t[-1])
+        self.C_b0b = Cs[-1].copy()
+        self.t_s = float(t[-1])
+        if gnss is None or not len(gnss.t_s):
+            return
+        lever = np.asarray(gnss.lever_arm_b, float)
+        self.sigma_v = float(gnss.velocity_sigma_mps)
+        for i in np.nonzero(gnss.valid)[0]:
+            te = float(gnss.t_s[i])
+            k = int(np.searchsorted(t, te - 1e-9))
+            if k >= m or abs(float(t[k]) - te) > 2 * self._dt0:
+                continue
+            w_b = a[k] / max(float(dt[k]), 1e-9)
+            alpha = Vs[k] + Cs[k] @ np.cross(w_b, lever)
+            v = np.asarray(gnss.v_n[i], float)
+            if not math.isfinite(self._t0):
+                self._t0, self._alpha0, self._v0, self._v_prev = te, alpha, v, v
+                self._last = (0.0, np.cross(self.w_n, v), np.array([0.0, 0.0, -self.g]))
+                continue
+            tau = te - self._t0
+            t_prev, c_prev, g_prev = self._last
+            # the navigation frame turns in [n0] at omega_ie + omega_en (the transport rate: a vessel
+            # underway carries its local vertical round the Earth, Eq. 21's v / (R Omega cos L) otherwise)
+            lat = float(gnss.lat_rad[i])
+            w_in = earth_rate_n(lat) + transport_rate_n(lat, float(gnss.h_m[i]), 0.5 * (v + self._v_prev))
+            self._C_n0n = self._C_n0n @ rotvec_to_dcm(w_in * (tau - t_prev))
+            self._w_in = w_in
+            self._v_prev = v
+            C_n0n = self._C_n0n
+            f_cor = C_n0n @ np.cross(earth_rate_n(lat), v)
+            f_g = C_n0n @ np.array([0.0, 0.0, -self.g])
+            self._int += 0.5 * (tau - t_prev) * ((f_cor + c_prev) - (f_g + g_prev))
+            self._last = (tau, f_cor, f_g)
+            self._tau_last = te
+            beta = C_n0n @ v - self._v0 + self._int
+            self._B += np.outer(beta, alpha - self._alpha0)
+            self.n_epochs += 1
+
+    @property
+    def duration_s(self) -> float:
+        return self._last[0] if self._last is not None else 0.0
+
+    def attitude(self):
+        """``C_nb`` at the end of the data (the Wahba solution), or None before 3 epochs."""
+        if self.n_epochs < 3:
+            return None
+        U, _, Vt = np.linalg.svd(self._B)
+        D = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(U @ Vt)))])
+        C_n0b0 = U @ D @ Vt
+        C_n0n = self._C_n0n @ rotvec_to_dcm(self._w_in * (self.t_s - self._tau_last))   # to the block end
+        return C_n0n.T @ C_n0b0 @ self.C_b0b
+
+    def sigmas(self) -> tuple[float, float]:
+        """(tilt, heading) one-sigma (rad) after the window (module docstring)."""
+        e = self.ctx.imu_errors
+        T = max(self.duration_s, 1e-3)
+        tilt = math.sqrt((e.accel_bias_total_mps2 / self.g) ** 2 + (self.sigma_v / (self.g * T)) ** 2
+                         + e.accel_misalignment_rad**2)
+        wh = OMEGA_IE * math.cos(self.ctx.lat_rad)
+        terms = [e.gyro_bias_total_rps / wh, e.gyro_arw_rpss / math.sqrt(T) / wh * math.sqrt(12.0),
+                 abs(math.tan(self.ctx.lat_rad)) * tilt,
+                 2.0 * self.sigma_v / (self.g * wh * T * T) * math.sqrt(12.0)]
+        return tilt, math.sqrt(sum(x * x for x in terms))
+
+
+class AtSeaOptions(FineOptions):
+    """``[strategy]`` options of ``gnss-at-sea`` (besides those of the fine strategies)."""
+
+    at_sea_coarse_s: float = Field(180.0, gt=0.0, description=(
+        "s: the velocity-aided coarse stage before the filter starts (without a dual antenna)"))
+    at_sea_level_s: float = Field(20.0, gt=0.0, description=(
+        "s: the coarse stage before the filter starts from the dual antenna's heading"))
+
+
+@register
+class GnssAtSea(_FineStrategy):
+    """``gnss-at-sea``: a vessel underway or drifting (module docstring)."""
+
+    name = "gnss-at-sea"
+    requires = ("gnss",)
+    uses_earth_rate = True
+    heading_sources = ("at_sea",)
+    aids_used = ("gnss", "dual_antenna")
+    Options = AtSeaOptions
+    options: AtSeaOptions
+
+    @classmethod
+    def possible_sources(cls, ctx: AlignmentContext) -> list[str]:
+        return ["at_sea"] if "gnss" in ctx.sensors else []
+
+    @classmethod
+    def _source_hint(cls) -> str:
+        return "needs [gnss]"
+
+    def __init__(self, ctx: AlignmentContext) -> None:
+        super().__init__(ctx)
+        self.zupt = False                       # a floating hull never stands still
+        if "covariance_rate_hz" not in self.options.model_fields_set:
+            # the lever-arm velocity of the mast antenna uses the filter's mean rate over a covariance
+            # interval: at 10 Hz its 0.05 s lag on a rolling hull (10 m mast, 5 deg/s roll at a 7 s
+            # period) is 0.04 m/s, twice an RTK velocity sigma; at the IMU rate it is gone
+            self.options = self.options.model_copy(update={"covariance_rate_hz": ctx.imu_rate_hz})
+        self.sea = VelocityAidedCoarse(ctx)
+
+    def _coarse_stage(self, t, a, u, aids, windows) -> None:
+        self._t_block_end = float(t[-1])
+        self.sea.process(t, a, u, aids.get("gnss"))
+        C = self.sea.attitude()
+        if C is None:
+            return
+        tilt, sh = self.sea.sigmas()
+        T = self.sea.duration_s
+        g = aids.get("gnss")
+        v = np.zeros(3)
+        if g is not None and len(g.t_s):
+            # the IMU's velocity: the antenna's less the lever arm's (the mast sweeps with the roll)
+            w_b = a[-1] * self.ctx.imu_rate_hz
+            v = np.asarray(g.v_n[-1], float) - C @ np.cross(w_b, np.asarray(g.lever_arm_b, float))
+        # the last fix is up to a GNSS period old and the hull accelerates in the waves
+        s_v = math.hypot(self.sea.sigma_v, 0.2)
+        da = aids.get("dual_antenna") if "dual_antenna" in self.ctx.sensors else None
+        if da is not None and T >= self.options.at_sea_level_s:
+            roll, pitch, _ = (float(x) for x in dcm_to_euler(C))
+            r = self._dual_antenna_heading(da, roll, pitch)
+            if r is not None:
+                self._heading_source = "dual_antenna"
+                self._start_filter(euler_to_dcm(roll, pitch, r[0]), r[1], max(tilt, math.radians(0.05)), v, s_v,
+                                   aids)
+                return
+        if T >= self.options.at_sea_coarse_s and math.degrees(sh) < MAX_START_HEADING_SIGMA_DEG:
+            self._heading_source = "at_sea"
+            self._start_filter(C, max(sh, math.radians(0.01)), max(tilt, math.radians(0.05)), v, s_v, aids)
+
+    def estimate(self) -> Estimate:
+        if self.filter is not None:
+            return super().estimate()
+        C = self.sea.attitude()
+        if C is None:
+            return Estimate(self._t, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, extra={"phase": "coarse", "rejected": 0})
+        roll, pitch, heading = (float(x) for x in dcm_to_euler(C))
+        tilt, sh = self.sea.sigmas()
+        return Estimate(self._t, roll, pitch, heading % (2 * math.pi), tilt, tilt, sh,
+                        extra={"phase": "coarse", "rejected": 0})
