@@ -10,8 +10,8 @@ import pytest
 
 from alignlab.envs.run.runner import Run
 from alignlab.estimator.alignment.strategies import get_strategy
-from alignlab.models.errors import ConfigError
 from alignlab.estimator.budget.equations import eq21_heading_error_from_north_speed_rad
+from alignlab.models.errors import ConfigError
 from tests.conftest import make_scenario
 
 LAT_DEG = 45.0
