@@ -229,7 +229,7 @@ class Innovation:
     Attributes
     ----------
     t_s : s -- the filter time of the update
-    kind : str -- the measurement's kind (``gnss-position``, ``zupt`` ...)
+    kind : str -- the measurement's kind (:attr:`Measurement.kind`)
     z : (m,) innovation, predicted minus measured, in the measurement's units
     sigma : (m,) its predicted one-sigma, ``sqrt(diag(S))`` with ``S = H P H^T + R``
     nis : float -- ``z^T S^-1 z`` (nan when not gated)
