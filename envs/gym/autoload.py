@@ -52,7 +52,10 @@ def register(registration) -> None:
     registry = registration.registry
     for env_id, entry_point in ENTRY_POINTS.items():
         if env_id not in registry:
-            registration.register(id=env_id, entry_point=entry_point, max_episode_steps=MAX_EPISODE_STEPS)
+            try:
+                registration.register(id=env_id, entry_point=entry_point, max_episode_steps=MAX_EPISODE_STEPS)
+            except TypeError:            # a registry without max_episode_steps
+                registration.register(id=env_id, entry_point=entry_point)
 
 
 class _Loader:
