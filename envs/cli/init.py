@@ -49,6 +49,7 @@ kind = "car"
 heading_deg = 30.0          # true initial heading, deg clockwise from North
 engine_idle = false         # true: the idling engine shakes the car (idle_freq_hz, idle_amplitude_n)
 # road_class = "none"       # ISO 8608 road roughness when driving: "A" (smooth) ... "E"
+# disturbances = "none"     # "calm" | "typical" | "harsh": occupants, doors, wind, engine orders (docs/disturbances.md)
 # slope_roll_deg = 0.0      # parked on a slope
 # slope_pitch_deg = 0.0
 

@@ -63,7 +63,7 @@ def test_every_entry_point_configures_its_parser(name):
 
 
 def _minimal_args(name: str) -> list[str]:
-    return {"run": ["s.toml"], "review": ["a.mcap"], "rerun": ["a.mcap"], "replay": ["a.imu"], "budget": ["s.toml"],
+    return {"run": ["s.toml"], "review": ["a.mcap"], "rerun": ["a.mcap"], "replay": ["a.imu"], "realism": ["a.imu", "s.toml"], "budget": ["s.toml"],
             "suite": ["paper"], "recommend": ["s.toml"], "search": ["s.toml"], "list": ["grades"], "report": ["a.mcap", "-o", "r.html"],
             "init": ["car"]}.get(name, [])
 
