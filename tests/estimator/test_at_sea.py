@@ -69,3 +69,22 @@ def test_needs_gnss_and_refuses_without():
                       imu={"grade": "navigation", "rate_hz": 100}, strategy={"method": "gnss-at-sea"})
         Run(make_scenario(duration_s=60, vehicle={"kind": "boat", "hull": "ship"}, manoeuvre=[{"hold_s": 60}],
                           imu={"grade": "navigation", "rate_hz": 100}, strategy={"method": "gnss-at-sea"}))
+
+
+def test_marine_benchmark_cases_are_valid_scenarios():
+    """benchmarks/marine.py (the 50-draw table): every case validates, and its time-to-sigma reads a timeline."""
+    import importlib.util
+    from pathlib import Path
+
+    from alignlab.envs.scenario.schema import validate_scenario
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "marine.py"
+    spec = importlib.util.spec_from_file_location("marine_benchmark", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    for c in mod.CASES:
+        sc = validate_scenario(mod.case_scenario(*c))
+        assert sc.strategy.method == "gnss-at-sea"
+    tl = {"t_s": [1.0, 2.0, 3.0, 4.0], "heading_sigma_deg": [5.0, 0.9, 1.2, 0.05]}
+    assert mod.time_to(tl, 1.0) == 4.0 and mod.time_to(tl, 0.1) == 4.0
+    assert mod.time_to({"t_s": [1.0, 2.0], "heading_sigma_deg": [2.0, 0.5]}, 1.0) == 2.0

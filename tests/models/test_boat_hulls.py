@@ -160,3 +160,19 @@ def test_big_hull_helmsman_speed_and_turn(hull):
     i_cruise = 1000 * (t_acc + 25)
     assert u[i_cruise] == pytest.approx(5.0, abs=0.15)
     assert h[-1] - h[0] == pytest.approx(30.0, abs=1.5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("hull", "ss", "lo", "hi"), [("workboat", 3, 1.0, 5.0), ("workboat", 4, 2.0, 6.0),
+                                                    ("ship", 3, 0.1, 2.0), ("ship", 5, 1.0, 5.0)])
+def test_roll_std_per_sea_state_in_the_class_range(hull, ss, lo, hi):
+    """Beam seas, heading held (engine on, speed 0): roll standard deviation in the range vessels of
+    20-150 m that carry an INS show in sea states 3-5, 1-5 deg (issue #16; NORDFORSK 1987 sets 6 deg
+    roll RMS as the operability limit of merchant ships), the ship below it in a slight sea."""
+    b = Boat(_plan({"hold_s": 300}), hull=hull, sea_state=ss, heading_deg=0.0, wave_from_deg=90.0,
+             rng=np.random.default_rng(1))
+    ks = [b.step(1000) for _ in range(300)]
+    r = _euler_deg(ks)[0]
+    print(f"{hull} SS{ss} beam: roll std {r.std():.2f} deg, max {np.abs(r).max():.1f} deg, period "
+          f"{b.particulars['T_roll_s']:.1f} s")
+    assert lo <= r.std() <= hi

@@ -1,0 +1,113 @@
+"""Marine INS alignment at sea: the Monte Carlo table of issue #16 (gnss-at-sea).
+
+For each case (hull, sea state, underway at 10 kn or drifting, GNSS grade, dual antenna or not)
+it runs ``--draws`` Monte Carlo draws over the sensor errors on one truth and prints the time to a
+1 deg and a 0.1 deg heading sigma (the strategy's own, draw 0), the mean heading sigma and RMS
+heading error at 5 minutes, and the normalised RMS (error / sigma) of heading, roll and pitch over
+the draws.  The acceptance figure (issue #16): heading sigma <= 0.1 deg sec L within 5 minutes, NRMS in
+[0.7, 1.5] over at least 50 draws.
+
+    python benchmarks/marine.py                      # the full table (50 draws per case: hours on 2 cores)
+    python benchmarks/marine.py --draws 5 --cases 2  # a quick look
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+from alignlab.envs.run.montecarlo import run_monte_carlo
+from alignlab.envs.scenario.schema import validate_scenario
+
+LAT_DEG = 45.0
+#: (hull, sea state, speed m/s, GNSS preset, dual antenna)
+CASES = [
+    ("workboat", 3, 5.14, "rtk", False),
+    ("workboat", 3, 0.0, "rtk", False),
+    ("workboat", 5, 5.14, "rtk", False),
+    ("workboat", 3, 5.14, "sps", False),
+    ("ship", 2, 5.14, "rtk", False),
+    ("ship", 4, 5.14, "sps", False),
+    ("ship", 4, 0.0, "sps", False),
+    ("ship", 5, 5.14, "sps", True),
+]
+
+
+def case_scenario(hull: str, sea_state: int, speed: float, gnss: str, dual: bool, duration_s: float = 300.0,
+                  seed: int = 1) -> dict:
+    """The scenario of one case (a dict, as a TOML file would give)."""
+    accel_s = 60.0 if hull == "workboat" else 90.0
+    man = ([{"accelerate": {"to_speed_mps": speed, "over_s": accel_s}}, {"cruise_s": duration_s - accel_s}]
+           if speed > 0 else [{"hold_s": duration_s}])
+    raw = {
+        "name": f"{hull}-ss{sea_state}-{'underway' if speed else 'drifting'}-{gnss}{'-da' if dual else ''}",
+        "duration_s": duration_s, "seed": seed,
+        "site": {"lat_deg": LAT_DEG, "lon_deg": -4.5, "height_m": 0.0},
+        "vehicle": {"kind": "boat", "hull": hull, "heading_deg": 30.0, "sea_state": sea_state,
+                    "wave_from_deg": 90.0, "engine": speed > 0},
+        "manoeuvre": man,
+        "imu": {"grade": "navigation", "rate_hz": 100},
+        "gnss": {"preset": gnss, "rate_hz": 5},
+        "strategy": {"method": "gnss-at-sea"},
+        "simulation": {"physics_hz": 200.0},
+    }
+    if dual:
+        raw["dual_antenna"] = {"rate_hz": 1}
+    return raw
+
+
+def time_to(timeline: dict, level_deg: float) -> float | None:
+    """First time (s) the heading sigma is at or below ``level_deg`` and stays there."""
+    t, s = timeline["t_s"], timeline["heading_sigma_deg"]
+    out = None
+    for ti, si in zip(t, s, strict=True):
+        if si is not None and si <= level_deg:
+            out = ti if out is None else out
+        else:
+            out = None
+    return out
+
+
+def row(raw: dict, draws: int, jobs: int) -> dict:
+    sc = validate_scenario(raw)
+    res = run_monte_carlo(sc, draws, jobs=jobs)
+    s = res["stats"]
+    nrms = {k: s.get(f"{k}_normalized_rms") for k in ("heading", "roll", "pitch")}
+    finals = res["runs"]
+    sig = [f["heading_sigma_deg"] for f in finals if f.get("heading_sigma_deg") is not None]
+    err = [f["heading_error_deg"] for f in finals if f.get("heading_error_deg") is not None]
+    return {"case": raw["name"], "t1_s": time_to(res["timeline"], 1.0), "t01_s": time_to(res["timeline"], 0.1),
+            "sigma_deg": sum(sig) / len(sig) if sig else None,
+            "rms_deg": math.sqrt(sum(e * e for e in err) / len(err)) if err else None, "nrms": nrms,
+            "guard_tripped": res["monte_carlo"].get("guard_tripped_count", 0)}
+
+
+def fmt(x, nd=3) -> str:
+    return "  n/a" if x is None else f"{x:.{nd}f}"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--draws", type=int, default=50)
+    p.add_argument("--cases", type=int, default=len(CASES), help="the first N cases")
+    p.add_argument("--jobs", type=int, default=1)
+    p.add_argument("--duration-s", type=float, default=300.0)
+    a = p.parse_args(argv)
+    print(f"gnss-at-sea, navigation-grade IMU, lat {LAT_DEG:g} deg (0.1 deg sec L = "
+          f"{0.1 / math.cos(math.radians(LAT_DEG)):.3f} deg), {a.draws} draws per case")
+    print(f"{'case':36s} {'t(1deg)':>8s} {'t(0.1)':>8s} {'sig@end':>8s} {'rms@end':>8s} "
+          f"{'NRMS h':>7s} {'r':>6s} {'p':>6s} guard")
+    for c in CASES[:a.cases]:
+        t0 = time.perf_counter()
+        r = row(case_scenario(*c, duration_s=a.duration_s), a.draws, a.jobs)
+        n = r["nrms"]
+        print(f"{r['case']:36s} {fmt(r['t1_s'], 0):>8s} {fmt(r['t01_s'], 0):>8s} {fmt(r['sigma_deg']):>8s} "
+              f"{fmt(r['rms_deg']):>8s} {fmt(n['heading'], 2):>7s} {fmt(n['roll'], 2):>6s} {fmt(n['pitch'], 2):>6s} "
+              f"{r['guard_tripped']:5d}   ({time.perf_counter() - t0:.0f} s)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
