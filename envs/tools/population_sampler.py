@@ -73,6 +73,7 @@ STRATEGY_VEHICLES: dict[str, tuple[str, ...]] = {
     "multi-position": VEHICLE_KINDS,
     "gnss-inmotion": VEHICLE_KINDS,
     "gnss-odometer": ("car",),
+    "gnss-at-sea": ("boat",),
     "free-inertial": VEHICLE_KINDS,
     "auto": VEHICLE_KINDS,
 }
@@ -101,6 +102,7 @@ VEHICLE_SENSORS: dict[str, tuple[str, ...]] = {
 STRATEGY_SENSORS: dict[str, tuple[str, ...]] = {
     "magnetometer": ("magnetometer",), "dual-antenna": ("dual_antenna",), "gnss-inmotion": ("gnss",),
     "gnss-odometer": ("gnss", "odometer"),
+    "gnss-at-sea": ("gnss",),
 }
 #: a user's speeds (m/s) and speed-ramp accelerations (m/s^2) per vehicle
 SPEEDS_MPS = {"car": (3.0, 20.0), "boat": (2.0, 6.0), "quadrotor": (2.0, 10.0)}
