@@ -107,6 +107,7 @@ def test_quadrotor_flipped():
 
 def _capsizing_scenario(duration_s=10.0):
     return make_scenario(duration_s=duration_s, vehicle={"kind": "boat", "engine": False, "wave_height_m": 2.0,
+                                                         "heading_deg": 0.0,
                                                          "regular_period_s": 3.0, "wave_from_deg": 90.0},
                          manoeuvre=[{"hold_s": duration_s}], imu={"grade": "navigation", "rate_hz": 100},
                          strategy={"method": "inertial-frame"})
