@@ -92,6 +92,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--draws", type=int, default=50)
     p.add_argument("--cases", type=int, default=len(CASES), help="the first N cases")
+    p.add_argument("--skip", type=int, default=0, help="skip the first K cases")
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--duration-s", type=float, default=300.0)
     a = p.parse_args(argv)
@@ -99,7 +100,7 @@ def main(argv=None) -> int:
           f"{0.1 / math.cos(math.radians(LAT_DEG)):.3f} deg), {a.draws} draws per case")
     print(f"{'case':36s} {'t(1deg)':>8s} {'t(0.1)':>8s} {'sig@end':>8s} {'rms@end':>8s} "
           f"{'NRMS h':>7s} {'r':>6s} {'p':>6s} guard")
-    for c in CASES[:a.cases]:
+    for c in CASES[a.skip:a.cases]:
         t0 = time.perf_counter()
         r = row(case_scenario(*c, duration_s=a.duration_s), a.draws, a.jobs)
         n = r["nrms"]

@@ -1,20 +1,23 @@
 """The MuJoCo boat (``boat.xml``): hydrostatics and waves as per-step forces, and its helmsman.
 
-Hull: 8 m waterline, 2.6 m beam, 3500 kg, centre of mass 0.70 m above the keel
-(see ``boat.xml``).  MuJoCo has no water; a compiled kernel (:func:`_boat_forces`,
-run inside the physics loop before every ``mj_step``) applies:
+Hulls (``hull``, :mod:`.hulls`): the 8 m launch (``boat.xml``: 3500 kg, 2.6 m beam, centre of mass
+0.70 m above the keel), a 30 m workboat and a 100 m ship (``boat.xml`` resized).  MuJoCo has no
+water; a compiled kernel (:func:`_boat_forces`, run inside the physics loop before every ``mj_step``)
+applies:
 
-* buoyancy: 12 vertical columns (4 along x 3 across, cell centres of the
-  waterplane, total area ``C_wp L B`` with ``C_wp`` = 0.8) standing on the keel
-  plane; each pushes up with ``rho g A d`` (``d`` = depth of the column's foot
-  below the wave surface at its position, clipped to [0, 1.2 m]) at the centroid
-  of its submerged part.  Calm water: draft 0.205 m; the metacentric heights
-  follow from the column layout (GM_T ~ 1.8 m, GM_L ~ 24 m): roll period about
-  1.7 s, pitch and heave about 1 s (stiff, as small craft are; IMO's rule of
-  thumb ``T_roll = 0.8 B / sqrt(GM)`` gives 1.5 s);
-* heave/roll/pitch damping: each submerged column ``-c (w_point - d eta/dt)``,
-  ``c`` = 1480 N s/m (heave damping ratio ~0.3, roll ~0.25; radiation and
-  viscous damping lumped);
+* buoyancy: ``n_long x n_trans`` body-fixed vertical strips on the waterplane grid (area
+  ``C_wp L B / n`` each), standing on the keel plane and ending at the deck, or at the top of the
+  superstructure above them (the launch's cabin, the deckhouse, the accommodation block: buoyant
+  topsides, so that the launch rights itself beyond the 51 deg where its old columns gave up); a
+  strip is submerged along its axis by the depth of its foot below the wave surface over the
+  cosine of the tilt and pushes up with ``rho g A s`` at the centroid of its submerged part.  Linear
+  hydrostatics: ``GM = KB + BM - KG`` on the strip grid (:meth:`Boat.righting_arm_m`); natural
+  periods in :mod:`.hulls`;
+* waves on the strips: the Froude-Krylov pressure at the calm keel depth, ``a e^(-k T)`` (the exact
+  linear vertical force on a wall-sided strip);
+* heave/roll/pitch damping on the vertical velocity relative to the surface, split into its mean
+  and its slopes over the wet strips, each with its own damping ratio (:mod:`.hulls`), plus a
+  quadratic roll damping (bilge keels) for the workboat and the ship;
 * resistance and manoeuvring forces on the velocity relative to the water
   (current plus the waves' horizontal orbital velocity at the centre of mass),
   in the hull frame: surge ``-(X_u u + X_uu u|u|)`` (top speed ~8 m/s at the
@@ -51,9 +54,13 @@ Engine off (``engine = false``): no thrust, no rudder action: the boat drifts
 with the current and the waves; only ``hold_s`` and ``cruise_s`` (both drift)
 are possible.  A drifting boat starts with the current's velocity.
 
+Physics guard (:class:`~alignlab.models.vehicles.base.GuardLimits`): capsized beyond the hull's
+heel or trim limit, in the settling pre-roll too.
+
 Limits: no roll-yaw-sway hydrodynamic coupling beyond the heel from the lateral
 forces, thrust independent of the advance speed, no slamming or green water,
-isotropic horizontal added mass, no wave-drift forces (second order).
+isotropic horizontal added mass, no wave-drift forces (second order), constant added masses
+and damping (no radiation memory), no gusts on the superstructure.
 """
 
 from __future__ import annotations
@@ -333,7 +340,7 @@ def _run_boat(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, 
 register_forced_loop(_boat_forces, _run_boat)
 
 class Boat(MujocoVehicle):
-    """An 8 m boat on the sea executing a manoeuvre plan.
+    """A boat (the 8 m launch, a 30 m workboat or a 100 m ship) on the sea executing a manoeuvre plan.
 
     Parameters
     ----------

@@ -83,8 +83,9 @@ class Hull:
     mast_m: float
 
 
-#: the launch: the original 8 m boat (boat.xml), its numbers unchanged; its cabin (2.4 m x 2.0 m,
-#: 1.0 m above the deck) is buoyant, so that it rights itself beyond 51 deg
+#: the launch: the original 8 m boat (boat.xml), its mass, size, inertia and centre of gravity unchanged,
+#: its buoyancy now 8 x 6 strips; its cabin (2.4 m x 2.0 m, 1.0 m above the deck) is buoyant, so that
+#: it rights itself beyond 51 deg (positive GZ to about 85 deg)
 LAUNCH = Hull("launch", 8.0, 2.6, 1.2, 3500.0, 0.8, 8, 6, kg_m=0.70, gm_t_m=None, k_xx_m=0.40 * 2.6,
               k_yy_L=0.25, a33=0.5, a44=0.2, a55=0.2, a_horiz=0.2, zeta3=0.3, zeta4=0.2, zeta5=0.3, zeta4_q=0.0,
               super_x_m=(-0.7, 1.7), super_half_breadth_m=1.0, super_height_m=1.0, max_roll_deg=60.0,
