@@ -39,6 +39,11 @@ forward axis; spectrum peak at ``idle_freq_hz``.  Larger angles (0.01 deg at
 25 Hz is 1.6 deg/s) need a larger ``idle_torque_nm`` and bring proportionally
 larger lateral accelerations, since the body rolls about its centre of mass,
 0.15 m above the IMU.
+
+Disturbances (``disturbances`` preset, ``disturbance`` figures; :mod:`.disturbances`, docs/disturbances.md):
+occupant and load events, doors, turbulent wind and the engine's rpm-tied orders as forces and torques on the
+chassis through ``xfrc_applied`` (:func:`_car_forces`, with the road roughness when set); a disturbed car is
+never frozen, and with the engine running its orders replace the idle tone above.
 """
 
 from __future__ import annotations
@@ -239,7 +244,11 @@ class Car(MujocoVehicle):
     gravity_mps2 : float, m/s^2 -- normal gravity at the site.
     freeze_parked : bool -- hold a parked, engine-off, converged car exactly still.
     settle_s : float, s -- maximum settling time before t = 0.
-    rng : numpy Generator or None -- draws the idle vibration phase (phase 0 if None).
+    rng : numpy Generator or None -- draws the idle vibration phase (phase 0 if None); the disturbances
+        spawn their own generators from its seed sequence (:func:`~.disturbances.named_rng`).
+    disturbances : ``none`` | ``calm`` | ``typical`` | ``harsh`` -- the preset of the physical disturbances
+        (:mod:`.disturbances`: occupant and load events, doors, wind, engine orders; docs/disturbances.md).
+    disturbance : dict or None -- ``[vehicle.disturbance]``: figures overriding the preset's.
     solver : dict or None -- MuJoCo option overrides (``[simulation] mujoco``, see
         :func:`~alignlab.models.vehicles.base.apply_solver_options`); the driver still switches
         ``impratio`` / ``noslip_iterations`` while braking (an ``impratio`` override sets the braked value).

@@ -98,7 +98,8 @@
 
   <tendon>
     <!-- anti-roll bars: stiffness on (left - right) suspension travel, 20 kN/m per axle ->
-         roll stiffness 2 k_s (t/2)^2 + 2 k_bar t^2 = 26.4 + 96.1 = 122.5 kN m/rad (~3.5 deg/g) -->
+         roll stiffness 4 k_s (t/2)^2 + 2 k_bar t^2 = 52.9 + 96.1 = 149 kN m/rad (four springs; checked by
+         tests/models/test_disturbances.py with a seat load) -->
     <fixed name="arb_front" stiffness="20000">
       <joint joint="susp_fl" coef="1"/>
       <joint joint="susp_fr" coef="-1"/>
