@@ -291,7 +291,7 @@ def render(results: dict, a, eval_seeds: list[int], partial: bool, wall_s: float
                         f"on these held-out seeds ({r['return']:.3f}).", ""]
     if tp:
         out += ["## Throughput", "",
-                f"CarAlign-v0, random actions: one environment {tp['one_env_steps_per_s']:.1f} steps/s; "
+                f"CarAlign-v0, a fixed cycle of accelerate, turn, cruise, brake, hold: one environment {tp['one_env_steps_per_s']:.1f} steps/s; "
                 f"2 `AsyncVectorEnv` environments {tp['two_async_steps_per_s']:.1f} steps/s: ratio "
                 f"**{tp['ratio']:.2f}** (on a 2-core machine shared with other jobs; the acceptance target is 1.6).", ""]
     return "\n".join(out) + "\n"
