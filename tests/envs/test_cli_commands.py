@@ -65,7 +65,7 @@ def test_every_entry_point_configures_its_parser(name):
 def _minimal_args(name: str) -> list[str]:
     return {"run": ["s.toml"], "review": ["a.mcap"], "rerun": ["a.mcap"], "replay": ["a.imu"], "realism": ["a.imu", "s.toml"], "budget": ["s.toml"],
             "suite": ["paper"], "recommend": ["s.toml"], "search": ["s.toml"], "list": ["grades"], "report": ["a.mcap", "-o", "r.html"],
-            "init": ["car"], "completion": ["bash"], "realism": ["a.imu", "s.toml"]}.get(name, [])
+            "init": ["car"], "completion": ["bash"]}.get(name, [])
 
 
 def test_unknown_command_lists_every_command(capsys):
