@@ -92,7 +92,7 @@ def test_suite_bad_input(tmp_path, write_scenario, capsys):
     assert main(["suite", str(empty)]) == 2
     assert "no scenario files" in capsys.readouterr().err
     assert main(["suite", "no-such-suite"]) == 2
-    assert "built-in suites: paper" in capsys.readouterr().err
+    assert "built-in suites: marine, paper" in capsys.readouterr().err
     bad = write_scenario(scenario_dict(imu={"grade": "navigation", "gyro": {"arw_dpsh": -1}}), "bad.toml")
     good = write_scenario(_short("good", expect={"heading_error_deg_max": 1.0}), "good.toml")
     t0 = time.perf_counter()
