@@ -394,8 +394,6 @@ def test_lasergyro_inertial_frame_first_300_s(lasergyro_results):
 @pytest.mark.slow
 @needs_lasergyro
 def test_lasergyro_static_fine_agrees_with_inertial_frame(lasergyro_results):
-    if "static-fine" not in available():
-        pytest.skip("static-fine not registered yet")
     fi = lasergyro_results[(WINDOWS[0], "inertial-frame")]
     fs = lasergyro_results[(WINDOWS[0], "static-fine")]
     assert fs["heading_deg"] is not None, f"static-fine gave no heading on lasergyro 0-300 s: {fs}"
@@ -442,8 +440,6 @@ def test_lasergyro_gyrocompass_disagrees_because_the_vehicle_moves(lasergyro, la
 def test_lasergyro_stable_across_windows(lasergyro_results, method):
     """Heading within a few hundredths of a degree over 0-300, 300-600, 600-900 s; roll and pitch move
     slowly (the vehicle settles): by less than 0.2 deg (inertial-frame: by more than its sigmas)."""
-    if method not in available():
-        pytest.skip(f"{method} not registered yet")
     res = [lasergyro_results[(w, method)] for w in WINDOWS]
     h = [r["heading_deg"] for r in res]
     assert None not in h, f"{method} gave no heading on lasergyro: {h}"

@@ -140,17 +140,19 @@ def test_bad_quadrotor_options():
 
 
 def test_yaw_in_place_multi_position_runs_end_to_end():
-    """Hover, yaw 180 deg in place, hover: the multi-position strategy (or gyrocompass while it is not
-    registered) runs end to end on the quadrotor and gives a finite heading near the truth."""
+    """Hover, yaw 180 deg in place, hover: the multi-position strategy runs end to end on the quadrotor
+    and its heading lies within 3 sigma of the truth, with a usable sigma (0.56 deg on this draw: the hover is
+    not still, so it is well above Eq. 16's 0.054 deg for the navigation-grade bias; no fallback to another
+    method: a missing multi-position fails)."""
     from alignlab.envs.run.runner import run_scenario
     from alignlab.envs.scenario.schema import load_scenario
-    from alignlab.estimator.alignment.strategies import available
 
-    method = "multi-position" if "multi-position" in available() else "gyrocompass"
-    sc = load_scenario("quad-yaw-multi-position", [f'strategy.method="{method}"', "duration_s=120",
+    sc = load_scenario("quad-yaw-multi-position", ['strategy.method="multi-position"', "duration_s=120",
                                                    "manoeuvre=[{hold_s=50},{rotate={by_deg=180}},{hold_s=60}]"])
     res = run_scenario(sc, truth=truth_for(sc))
     fin = res["final"]
-    print(f"quadrotor yaw 0/180 ({method}): heading error {fin['heading_error_deg']:.3f} deg, "
-          f"sigma {fin['heading_sigma_deg']}")
-    assert fin["heading_error_deg"] is not None and abs(fin["heading_error_deg"]) < 2.0
+    print(f"quadrotor yaw 0/180 (multi-position): heading error {fin['heading_error_deg']:.4f} deg, "
+          f"sigma {fin['heading_sigma_deg']:.4f} deg, valid {fin['valid']}")
+    assert fin["heading_error_deg"] is not None and fin["heading_sigma_deg"] is not None
+    assert abs(fin["heading_error_deg"]) < 3.0 * fin["heading_sigma_deg"]
+    assert 0.054 < fin["heading_sigma_deg"] < 1.0
