@@ -191,6 +191,14 @@ def test_paper_i_heading_falls_during_acceleration_then_flat():
     assert s_static > 0.9 * 1.5          # nothing to observe while still (1 deg/h gyro biases: no gyrocompass)
     assert s_acc < 0.15 * s_static       # the acceleration makes it observable (Eq. 45-46)
     assert abs(s_end - s_acc_end) < 0.05 * s_acc_end  # straight line at constant speed: flat
+    # and the estimate follows its sigma (a filter that never applied its attitude correction would keep the
+    # start heading's error, drawn with the 1.5 deg prior, against a final sigma of about 0.1 deg)
+    tl, fin = res["timeline"], res["final"]
+    print(f"    final heading error {fin['heading_error_deg']:.4f} deg, sigma {fin['heading_sigma_deg']:.4f} deg")
+    assert abs(fin["heading_error_deg"]) < 3.0 * fin["heading_sigma_deg"]
+    e, sg = np.asarray(tl["heading_error_deg"], float), np.asarray(tl["heading_sigma_deg"], float)
+    ok = np.isfinite(e) & np.isfinite(sg)
+    assert ok.sum() > 100 and np.mean(np.abs(e[ok]) < 3.0 * sg[ok]) > 0.95
 
 
 @pytest.mark.slow
