@@ -88,6 +88,7 @@ strategy that sees a run of them re-initialises the filter (:meth:`InsFilter.rei
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
@@ -261,6 +262,15 @@ class Rejection:
 
 
 # --------------------------------------------------------------------------- discretisation
+
+
+
+@functools.cache
+def _nis_bound(dof: int) -> float:
+    """The ``NIS_PROBABILITY`` quantile of chi-square with ``dof`` degrees of freedom; cached, since
+    ``scipy.stats.chi2.ppf`` costs ~0.5 ms a call and the monitor asks for it after every update (a
+    600 s multi-position run spent 20 % of its time there)."""
+    return float(chi2.ppf(NIS_PROBABILITY, dof))
 
 
 def van_loan(F: NDArray, Qc: NDArray, T: float) -> tuple[NDArray, NDArray]:
@@ -685,7 +695,7 @@ class InsFilter:
             return
         total = sum(w[0] for w in win)
         n = sum(w[1] for w in win)
-        hi = max(float(chi2.ppf(NIS_PROBABILITY, n)), NIS_RATIO * n)
+        hi = max(_nis_bound(n), NIS_RATIO * n)
         if total > hi:
             self.warnings.append(f"{kind} inconsistent at t={self.t_s:.0f} s: NIS {total:.0f} over the last "
                                  f"{len(win)} updates, expected {n} (bound {hi:.0f})")
