@@ -30,7 +30,13 @@ applies:
 * wind: ``rho_air C_D A |v_a| v_a / 2`` on the relative air velocity (isotropic,
   C_D A = 6 m^2), 1 m above the centre of mass;
 * mooring (option ``moored``): a horizontal spring-damper (2 kN/m, 2 kN s/m)
-  from the bow to an anchor point at the initial bow position;
+  from the bow to an anchor point at the initial bow position; with ``disturbances`` (not ``none``)
+  instead a bow and a stern line (tension only) to bollards on a quay to port and two fenders
+  (compression only) against its face (:data:`~.disturbances.BOAT_PRESETS`, docs/disturbances.md);
+* disturbances (``disturbances``, ``disturbance``): wind gusts (IEC Kaimal / von Karman) through a
+  fore-aft and a side drag area at the centre of pressure (replacing the isotropic wind term), wakes of
+  passing craft (a Poisson process of wave packets on the strips), the engine idling (orders at its
+  mount);
 * waves: the components of :mod:`.waves` (regular wave and/or an irregular sea
   from the WMO sea-state code), evaluated at every column.
 
@@ -60,7 +66,7 @@ heel or trim limit, in the settling pre-roll too.
 Limits: no roll-yaw-sway hydrodynamic coupling beyond the heel from the lateral
 forces, thrust independent of the advance speed, no slamming or green water,
 isotropic horizontal added mass, no wave-drift forces (second order), constant added masses
-and damping (no radiation memory), no gusts on the superstructure.
+and damping (no radiation memory); gusts on the superstructure only with ``disturbances``.
 """
 
 from __future__ import annotations
@@ -74,6 +80,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from alignlab.models.errors import ConfigError
+from alignlab.models.vehicles import disturbances as dist
 from alignlab.models.vehicles import hulls, waves
 from alignlab.models.vehicles.base import (
     GuardLimits,
@@ -154,10 +161,19 @@ def hull_limits(h: hulls.Hull) -> VehicleLimits:
 # parameter vector of the kernel
 (P_RHOG, P_NPTS, P_AREA, P_DMAX, P_CDAMP, P_CURX, P_CURY, P_XU, P_XUU, P_YV, P_YVV, P_NR, P_NRR, P_XR, P_CDELTA,
  P_KSLIP, P_ZH, P_WINDX, P_WINDY, P_WINDK, P_ZW, P_MOORED, P_ANCHX, P_ANCHY, P_MK, P_MC, P_XBOW, P_IRUD, P_ITHR,
- P_NL, P_NT, P_DX, P_DY, P_Z0, P_K3, P_K4, P_K5, P_FADE, P_B44Q) = range(39)
+ P_NL, P_NT, P_DX, P_DY, P_Z0, P_K3, P_K4, P_K5, P_FADE, P_B44Q, P_DIST) = range(40)
 #: then, per strip (n of them): wave elevation, its rate, the strip's height (keel to its top), and
 #: scratch (wet weight, foot offset x, y)
 P_SCR = 40
+#: the disturbance block (``disturbances`` != none; :mod:`.disturbances`) starts at P[int(P[P_DIST])] (0: none):
+#: mooring on, lines (hull point body xyz, bollard world xyz, L0, k, c, T0), fenders (hull point body xyz, k, c),
+#: the quay (normal N/W pointing to the boat, face offset), wind (0.5 rho C_X A_front, 0.5 rho C_Y A_side,
+#: centre of pressure x, z), engine (on, rpm, F2, T2, direction xyz, mount xyz, crank phase, dt), draft
+B_MOOR, B_LINES, B_FEND, B_QUAY, B_WIND, B_ENG, B_DRAFT, B_SIZE = 0, 1, 21, 31, 34, 38, 50, 51
+N_LINES, N_FENDERS = 2, 2
+#: per-step inputs with disturbances: wind (world N, W, m/s), the crew's roll and pitch torque (body, N m), then
+#: the wake slots (disturbances.WAKE_COLS each)
+X_CREW, X_WAKE = 2, 4
 
 
 @numba.njit(nogil=True, cache=True)
@@ -205,6 +221,35 @@ def _boat_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
                 n += 1
                 pr, pi = pr * yr - pi * yi, pr * yi + pi * yr
             er, ei = er * xr - ei * xi, er * xi + ei * xr
+    D = int(P[P_DIST])
+    if D != 0:
+        # wake packets of passing craft (x: amplitude with its envelope, k, omega, direction, phase per slot)
+        for s0 in range(X_WAKE, x.shape[0], 6):
+            amp = x[s0]
+            if amp == 0.0:
+                continue
+            k, om, dn, dw = x[s0 + 1], x[s0 + 2], x[s0 + 3], x[s0 + 4]
+            th0 = k * (dn * px + dw * py) - om * t + x[s0 + 5]
+            al = dn * r00 + dw * r10
+            be = dn * r01 + dw * r11
+            ga = dn * r02 + dw * r12
+            s = amp * om * math.cos(th0)
+            ux += s * dn
+            uy += s * dw
+            amp *= math.exp(-k * P[D + B_DRAFT])
+            th = th0 + k * (x0 * al + y0 * be + z0 * ga)
+            er, ei = math.cos(th), math.sin(th)
+            xr, xi = math.cos(k * dx * al), math.sin(k * dx * al)
+            yr, yi = math.cos(k * dy * be), math.sin(k * dy * be)
+            n = 0
+            for _a in range(nl):
+                pr, pi = er, ei
+                for _c in range(nt):
+                    P[P_SCR + n] += amp * pr
+                    P[P_SCR + npt + n] += amp * om * pi
+                    n += 1
+                    pr, pi = pr * yr - pi * yi, pr * yi + pi * yr
+                er, ei = er * xr - ei * xi, er * xi + ei * xr
     # buoyancy: body-fixed vertical strips from the keel plane up to the deck / superstructure top,
     # each submerged along its axis by (depth of its foot) / cos(tilt), pushing up at the centroid of
     # its submerged part; damping on the relative vertical velocity, split into its heave, roll and
@@ -317,6 +362,85 @@ def _boat_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
         tx += -bz * Fy
         ty += bz * Fx
         tz += ox * Fy - oy * Fx
+    if D != 0:
+        # wind relative to the hull through the fore-aft and side drag areas, at the centre of pressure
+        ax, ay, az = x[0] - vx, x[1] - vy, -vz
+        u = r00 * ax + r10 * ay + r20 * az
+        v = r01 * ax + r11 * ay + r21 * az
+        Fu = P[D + B_WIND] * abs(u) * u
+        Fv = P[D + B_WIND + 1] * abs(v) * v
+        cx, cz = P[D + B_WIND + 2], P[D + B_WIND + 3]
+        Fw = 0.0
+        Mx, My, Mz = -cz * Fv + x[X_CREW], cz * Fu + x[X_CREW + 1], cx * Fv
+        # the engine idling: orders of the crank speed at the mount (body frame), and the roll torque
+        E = D + B_ENG
+        if P[E] != 0.0:
+            ph = P[E + 10] + 2.0 * math.pi * P[E + 1] / 60.0 * P[E + 11]
+            if ph > 4.0 * math.pi:
+                ph -= 4.0 * math.pi
+            P[E + 10] = ph
+            o = (0.05 * math.sin(0.5 * ph + 0.3) + 0.4 * math.sin(ph + 1.1) + math.sin(2.0 * ph)
+                 + 0.3 * math.sin(3.0 * ph + 2.0) + 0.25 * math.sin(4.0 * ph + 0.6))
+            f2 = P[E + 2] * o
+            ex, ey, ez = P[E + 4] * f2, P[E + 5] * f2, P[E + 6] * f2
+            mx, my, mz = P[E + 7], P[E + 8], P[E + 9]
+            Fu += ex
+            Fv += ey
+            Fw += ez
+            Mx += my * ez - mz * ey + P[E + 3] * o
+            My += mz * ex - mx * ez
+            Mz += mx * ey - my * ex
+        fx += r00 * Fu + r01 * Fv + r02 * Fw
+        fy += r10 * Fu + r11 * Fv + r12 * Fw
+        fz += r20 * Fu + r21 * Fv + r22 * Fw
+        tx += r00 * Mx + r01 * My + r02 * Mz
+        ty += r10 * Mx + r11 * My + r12 * Mz
+        tz += r20 * Mx + r21 * My + r22 * Mz
+        if P[D + B_MOOR] != 0.0:
+            # lines: tension-only spring-dampers from the hull points to the bollards
+            for i in range(N_LINES):
+                L = D + B_LINES + 10 * i
+                bx, by, bz = P[L], P[L + 1], P[L + 2]
+                ox = r00 * bx + r01 * by + r02 * bz
+                oy = r10 * bx + r11 * by + r12 * bz
+                oz = r20 * bx + r21 * by + r22 * bz
+                cwx, cwy, cwz = wy * bz - wz * by, wz * bx - wx * bz, wx * by - wy * bx
+                pvx = vx + r00 * cwx + r01 * cwy + r02 * cwz
+                pvy = vy + r10 * cwx + r11 * cwy + r12 * cwz
+                pvz = vz + r20 * cwx + r21 * cwy + r22 * cwz
+                ddx, ddy, ddz = P[L + 3] - (px + ox), P[L + 4] - (py + oy), P[L + 5] - (pz + oz)
+                ln = math.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
+                ddx, ddy, ddz = ddx / ln, ddy / ln, ddz / ln
+                ten = P[L + 9] + P[L + 7] * (ln - P[L + 6]) - P[L + 8] * (ddx * pvx + ddy * pvy + ddz * pvz)
+                if ten > 0.0:
+                    Fx, Fy, Fz = ten * ddx, ten * ddy, ten * ddz
+                    fx += Fx
+                    fy += Fy
+                    fz += Fz
+                    tx += oy * Fz - oz * Fy
+                    ty += oz * Fx - ox * Fz
+                    tz += ox * Fy - oy * Fx
+            # fenders: compression-only spring-dampers between the hull points and the quay face
+            qnx, qny, qd = P[D + B_QUAY], P[D + B_QUAY + 1], P[D + B_QUAY + 2]
+            for i in range(N_FENDERS):
+                L = D + B_FEND + 5 * i
+                bx, by, bz = P[L], P[L + 1], P[L + 2]
+                ox = r00 * bx + r01 * by + r02 * bz
+                oy = r10 * bx + r11 * by + r12 * bz
+                oz = r20 * bx + r21 * by + r22 * bz
+                comp = qd - (qnx * (px + ox) + qny * (py + oy))
+                if comp > 0.0:
+                    cwx, cwy, cwz = wy * bz - wz * by, wz * bx - wx * bz, wx * by - wy * bx
+                    pvx = vx + r00 * cwx + r01 * cwy + r02 * cwz
+                    pvy = vy + r10 * cwx + r11 * cwy + r12 * cwz
+                    f = P[L + 3] * comp - P[L + 4] * (qnx * pvx + qny * pvy)
+                    if f > 0.0:
+                        Fx, Fy = f * qnx, f * qny
+                        fx += Fx
+                        fy += Fy
+                        tx += -oz * Fy
+                        ty += oz * Fx
+                        tz += ox * Fy - oy * Fx
     xfrc[1, 0] = fx
     xfrc[1, 1] = fy
     xfrc[1, 2] = fz
@@ -361,7 +485,10 @@ class Boat(MujocoVehicle):
     gravity_mps2 : float, m/s^2.
     settle_s : float, s -- pre-roll before t = 0 (waves, steady heel under air and water drag, mooring):
         a transient heel of 1e-4 rad left in the window would read as a gyro bias of Earth-rate size.
-    rng : numpy Generator or None -- draws the wave frequencies and phases.
+    rng : numpy Generator or None -- draws the wave frequencies and phases; the disturbances spawn their own
+        generators from its seed sequence (:func:`~.disturbances.named_rng`).
+    disturbances : ``none`` | ``calm`` | ``typical`` | ``harsh`` -- the preset of :data:`~.disturbances.BOAT_PRESETS`.
+    disturbance : dict or None -- ``[vehicle.disturbance]``: figures overriding the preset's.
     """
 
     kind = "boat"
@@ -403,8 +530,12 @@ class Boat(MujocoVehicle):
                  regular_period_s: float = 5.0, wind_nw_mps=(0.0, 0.0), moored: bool = False,
                  hull: str = "launch", wave_spreading_s: float = 10.0,
                  physics_hz: float = 1000.0, control_hz: float = 20.0, gravity_mps2: float = G0,
-                 settle_s: float = 30.0, rng: np.random.Generator | None = None, solver: dict | None = None):
+                 settle_s: float = 30.0, rng: np.random.Generator | None = None, solver: dict | None = None,
+                 disturbances: str = "none", disturbance: dict | None = None):
         cur = check_vec2(current_nw_mps, "vehicle.current_nw_mps", 5.0)
+        self.disturbance_figures = dist.preset_figures(dist.BOAT_PRESETS, disturbances, disturbance)
+        self.disturbances = disturbances
+        self._disturbed = disturbances != "none" or any(v is not None for v in (disturbance or {}).values())
         wind = check_vec2(wind_nw_mps, "vehicle.wind_nw_mps", 40.0)
         hs = waves.sea_state_hs_m(sea_state)
         self._check_ranges(heading_deg=heading_deg, wave_from_deg=wave_from_deg, wave_height_m=wave_height_m,
@@ -514,13 +645,15 @@ class Boat(MujocoVehicle):
         P[P_MOORED] = 1.0 if self.moored else 0.0
         if self.moored:
             d.qvel[:] = 0.0
+        if self._disturbed:
+            self._init_disturbances(h, part, rng, gravity_mps2)
         mujoco.mj_forward(m, d)
         self._capture_state()
         # pre-roll: t = 0 starts in the steady state (waves; the heel from wind and drag; the mooring)
         if settle_s > 0:
             n = int(round(settle_s * self.physics_hz))
             S = np.empty((n, self._nstate))
-            self._run(np.zeros((n, self._nctrl)), S, -n)
+            self._run(np.zeros((n, self._nctrl)), S, -n, self._force_inputs(-n, n))
             self.guard(S, (np.arange(n) + 1 - n) * self.physics_dt)   # the pre-roll too (t < 0)
             self._capture_state()
 
@@ -530,6 +663,97 @@ class Boat(MujocoVehicle):
         self._integral = 0.0
         self._schedule.start(0)
 
+    # ------------------------------------------------------------ disturbances
+    def _init_disturbances(self, h: hulls.Hull, part: dict, rng: np.random.Generator | None, g: float) -> None:
+        """The disturbance block of the kernel (:data:`B_SIZE` after the strips, :mod:`.disturbances`), the
+        wake schedule and the gust record."""
+        fig = self.disturbance_figures
+        mr, lr = self.mass_kg / hulls.LAUNCH.mass_kg, h.length_m / hulls.LAUNCH.length_m
+        Bk = np.zeros(B_SIZE)
+        psi = self.heading0_rad
+        ex, ey = np.array([math.cos(psi), -math.sin(psi)]), np.array([math.sin(psi), math.cos(psi)])  # hull x, y (N, W)
+        q = self.data.qpos
+        T, kg, B = part["draft_m"], part["kg_m"], h.beam_m
+        if self.moored:
+            self._P[P_MOORED] = 0.0                     # the lines and fenders replace the bow spring
+            Bk[B_MOOR] = 1.0
+            a = math.radians(float(fig["line_angle_deg"]))
+            Lm, zl = float(fig["line_length_m"]) * lr, float(fig["line_height_m"]) * lr
+            xb = self._c["X_BOW"]
+            for i, sgn in enumerate((1.0, -1.0)):      # bow line leads forward, stern line aft, both to port
+                b = np.array([sgn * xb, 0.35 * B, zl])
+                p = q[:2] + b[0] * ex + b[1] * ey
+                bol = p + Lm * (sgn * math.cos(a) * ex + math.sin(a) * ey)
+                Bk[B_LINES + 10 * i:B_LINES + 10 * i + 10] = (
+                    *b, *bol, q[2] + zl, Lm, fig["line_stiffness_npm"] * mr, fig["line_damping_nspm"] * mr,
+                    fig["line_pretension_n"] * mr)
+            xf = float(fig["fender_x_m"]) * lr
+            yf = 0.5 * B + 0.2 * lr                     # the fenders' outer face (200 mm fenders)
+            for i, sgn in enumerate((1.0, -1.0)):
+                Bk[B_FEND + 5 * i:B_FEND + 5 * i + 5] = (sgn * xf, yf, 0.0, fig["fender_stiffness_npm"] * mr,
+                                                         fig["fender_damping_nspm"] * mr)
+            n = -ey                                      # the quay face: its normal points from it to the boat
+            Bk[B_QUAY:B_QUAY + 3] = (*n, float(n @ (q[:2] + yf * ey)))
+        # wind: drag areas of the hull above the water and the superstructure, centre of pressure (centroid)
+        x0, x1 = h.super_x_m
+        a_hull, a_sup = h.length_m * (h.depth_m - T), (x1 - x0) * h.super_height_m
+        a_front = B * (h.depth_m - T) + 2 * h.super_half_breadth_m * h.super_height_m
+        z_wl = T - kg                                    # waterline, body z
+        z_cp = (a_hull * (z_wl + 0.5 * (h.depth_m - T)) + a_sup * (h.depth_m - kg + 0.5 * h.super_height_m)) / \
+            (a_hull + a_sup)
+        x_cp = a_sup * 0.5 * (x0 + x1) / (a_hull + a_sup)
+        Bk[B_WIND:B_WIND + 4] = (0.5 * RHO_AIR * fig["wind_cx"] * a_front,
+                                 0.5 * RHO_AIR * fig["wind_cy"] * (a_hull + a_sup), x_cp, z_cp)
+        #: the drag areas (m^2) and the centre of pressure (body x, z; m) of the wind model
+        self.wind_areas_m2 = (a_front, a_hull + a_sup)
+        self.wind_centre_m = (x_cp, z_cp)
+        # the engine idling at its mount (aft, low: 0.25 L aft of the CoM, 0.6 KG below it)
+        on = fig["engine_order_force_n"] > 0 or fig["engine_order_torque_nm"] > 0
+        Bk[B_ENG:B_ENG + 12] = (1.0 if on else 0.0, fig["engine_idle_rpm"], fig["engine_order_force_n"] * mr,
+                                fig["engine_order_torque_nm"] * mr * lr, 0.3, 0.2, 1.0, -0.25 * h.length_m,
+                                0.0, -0.6 * kg, dist.named_rng(rng, "vehicle.engine").uniform(0, 2 * math.pi),
+                                self.physics_dt)
+        Bk[B_DRAFT] = T
+        self._P[P_WINDK] = 0.0                           # the anisotropic model replaces the isotropic wind term
+        self._P[P_DIST] = len(self._P)
+        self._P = np.concatenate([self._P, Bk])
+        self._wind_mean = np.array(self.wind_nw_mps, dtype=float)
+        frm = math.radians(float(fig["wind_from_deg"]))
+        self._wind_dir = np.array([-math.cos(frm), math.sin(frm)])      # where it blows to (N, W)
+        self._wind_U = float(fig["wind_mean_mps"])
+        z_top = max(1.5, h.depth_m - T + h.super_height_m)
+        self._gusts = dist.gust_record(self._wind_U, float(fig["turbulence_intensity"]), str(fig["gust_spectrum"]),
+                                       dist.named_rng(rng, "vehicle.wind"), z_m=z_top)
+        #: the wake packets of passing craft (:class:`~.disturbances.WakeSchedule`)
+        self.wakes = dist.WakeSchedule(fig, rng, g)
+        #: the crew moving on deck (:class:`~.disturbances.EventSchedule` at CREW_POSITIONS_LB)
+        self._crew_r = np.array([(a * h.length_m, b * B) for a, b in dist.CREW_POSITIONS_LB])
+        crew = {"occupant_cluster_rate_per_min": fig["crew_cluster_rate_per_min"],
+                "occupant_events_per_cluster": fig["crew_events_per_cluster"], "occupant_cluster_spread_s": 20.0,
+                "occupant_load_sigma_n": fig["crew_load_sigma_n"] * mr, "occupant_ramp_s": 1.5}
+        self.crew_events = dist.EventSchedule(crew, len(self._crew_r), rng, weights=(1.0, 1.0, 1.0, 1.0),
+                                              name="vehicle.crew")
+
+    def _force_inputs(self, k0: int, n: int) -> NDArray | None:
+        if not self._disturbed:
+            return None
+        t = (k0 + np.arange(n)) * self.physics_dt
+        X = np.zeros((n, X_WAKE + dist.WAKE_SLOTS * dist.WAKE_COLS))
+        X[:, 0], X[:, 1] = self._wind_mean
+        if self._wind_U > 0.0:
+            tg = np.mod(t, dist.GUST_SAMPLES * dist.GUST_DT_S)
+            gg = np.arange(dist.GUST_SAMPLES + 1) * dist.GUST_DT_S
+            gu = np.interp(tg, gg, np.append(self._gusts[0], self._gusts[0, 0]))
+            gv = np.interp(tg, gg, np.append(self._gusts[1], self._gusts[1, 0]))
+            d = self._wind_dir
+            X[:, 0] += (self._wind_U + gu) * d[0] - gv * d[1]
+            X[:, 1] += (self._wind_U + gu) * d[1] + gv * d[0]
+        F = self.crew_events.loads(t)                      # (4, n): vertical load changes, + up
+        X[:, X_CREW] = self._crew_r[:, 1] @ F             # r x (0, 0, F) = (y F, -x F, 0)
+        X[:, X_CREW + 1] = -(self._crew_r[:, 0] @ F)
+        X[:, X_WAKE:] = self.wakes.inputs(t)
+        return X
+
     def righting_arm_m(self, heel_deg) -> NDArray:
         """The calm-water righting arm GZ (m) of this hull at each heel angle (deg, heel to starboard
         positive): the strips' buoyancy at the sinkage that carries the weight (bisection), its moment
@@ -537,6 +761,7 @@ class Boat(MujocoVehicle):
         heel = np.atleast_1d(np.asarray(heel_deg, dtype=float))
         out = np.empty(heel.shape)
         P = self._P.copy()
+        P[P_DIST] = 0.0                                  # calm water, no lines: the hull alone
         W = np.zeros((0, 6))
         ctrl = np.zeros(self.model.nu)
         xfrc = np.zeros((self.model.nbody, 6))

@@ -45,6 +45,7 @@ import zlib
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.signal import lfilter
 
 from alignlab.models.errors import ConfigError
 
@@ -171,12 +172,12 @@ def band_noise(n: int, dt: float, lo_hz: float, hi_hz: float, rms: float, rng: n
 
 
 def gust_record(U_mps: float, intensity: float, spectrum: str, rng: np.random.Generator,
-                n: int = GUST_SAMPLES, dt: float = GUST_DT_S) -> NDArray:
-    """Longitudinal and lateral gusts (m/s), shape (2, n), periodic, sampled every ``dt``."""
+                n: int = GUST_SAMPLES, dt: float = GUST_DT_S, z_m: float = CAR_HEIGHT_M) -> NDArray:
+    """Longitudinal and lateral gusts (m/s), shape (2, n), periodic, sampled every ``dt``, at height ``z_m``."""
     out = np.zeros((2, n))
     if U_mps <= 0.0 or intensity <= 0.0:
         return out
-    s_u, L_u, s_v, L_v = gust_scales(U_mps, intensity)
+    s_u, L_u, s_v, L_v = gust_scales(U_mps, intensity, z_m)
     f = np.fft.rfftfreq(n, dt)
     fn = kaimal_psd if spectrum == "kaimal" else von_karman_psd
     out[0] = synthesise(fn(f, s_u, L_u, U_mps), f[1] - f[0], n, rng)
@@ -193,9 +194,12 @@ class EventSchedule:
 
     :meth:`loads` gives the vertical force at each position at the times asked (vectorised ``np.interp``)."""
 
-    def __init__(self, fig: dict, n_positions: int, rng: np.random.Generator | None):
+    def __init__(self, fig: dict, n_positions: int, rng: np.random.Generator | None,
+                 weights: tuple[float, ...] = LOAD_POSITION_WEIGHTS, name: str = "vehicle.occupants"):
         self.fig = fig
         self.n = n_positions
+        self.weights = np.array(weights[:n_positions]) / sum(weights[:n_positions])
+        self.name = name
         self.rng = rng
         self.blocks = 0
         self.events: list[tuple[float, int, float, float]] = []   # (t, position, level, ramp)
@@ -208,15 +212,14 @@ class EventSchedule:
         lam = fig["occupant_cluster_rate_per_min"] / 60.0
         if lam <= 0.0 or fig["occupant_load_sigma_n"] <= 0.0:
             return
-        r = named_rng(self.rng, "vehicle.occupants", b)
+        r = named_rng(self.rng, self.name, b)
         t0 = b * EVENT_BLOCK_S
         k = r.poisson(lam * EVENT_BLOCK_S)
         centres = np.sort(t0 + r.uniform(0.0, EVENT_BLOCK_S, k))
         for c in centres:
             m = 1 + r.poisson(fig["occupant_events_per_cluster"])
             times = c + np.concatenate([[0.0], r.exponential(fig["occupant_cluster_spread_s"], m - 1)])
-            pos = r.choice(self.n, size=m, p=np.array(LOAD_POSITION_WEIGHTS[:self.n]) /
-                           sum(LOAD_POSITION_WEIGHTS[:self.n]))
+            pos = r.choice(self.n, size=m, p=self.weights)
             lev = r.normal(0.0, fig["occupant_load_sigma_n"], m) * (r.random(m) >= RETURN_PROBABILITY)
             ramp = r.uniform(0.1, max(0.1, fig["occupant_ramp_s"]), m)
             self.events.extend(zip(times.tolist(), pos.tolist(), lev.tolist(), ramp.tolist(), strict=True))
@@ -282,3 +285,214 @@ def gear_rpm(speed_mps: float, wheel_radius_m: float, idle_rpm: float) -> float:
         if w * g >= 1500.0:
             rpm = w * g
     return max(idle_rpm, rpm)
+
+
+# =========================================================================================== boat
+#: the moored boat's disturbances (``[vehicle] kind = "boat"``; docs/disturbances.md, "Moored boat").
+#: Figures for the 8 m launch; the workboat and the ship scale forces, stiffnesses and dampings by their
+#: mass ratio (so that the mooring periods stay those of the launch) and the line geometry by their length.
+#:
+#: * mooring (``moored = true``): a bow line and a stern line to bollards on the quay (to port), each a
+#:   tension-only spring-damper ``T = max(0, T0 + k (L - L0) + c dL/dt)`` (``line_*``: an 8 m boat's 12-14 mm
+#:   nylon lines, made soft by their slack: 2 kN/m effective, as the legacy bow spring; OCIMF *Mooring
+#:   Equipment Guidelines* for the tension-only law), and two fenders between the port side and the quay
+#:   face, each compression-only ``F = max(0, k d + c dd/dt)`` for a compression ``d > 0`` (a 200 mm
+#:   cylindrical fender: 20-40 kN/m over its first 50 mm, PIANC WG 33, 2002);
+#: * wind: mean ``wind_mean_mps`` from ``wind_from_deg`` plus the IEC Kaimal / von Karman gusts of
+#:   :func:`gust_record` at the height of the superstructure, through a fore-aft and a side drag area
+#:   (``0.5 rho C A |u| u``; C_X 0.7 on the frontal area, C_Y 0.9 on the lateral area: Blendermann,
+#:   *Parameter identification of wind loads on ships*, J. Wind Eng. 51, 1994) at the centre of pressure;
+#: * wakes of passing craft: a Poisson process (``wake_rate_per_min``) of wave packets, each a regular wave
+#:   of height ``wake_height_m`` x U(0.6, 1.4) and period ``wake_period_s`` x U(0.85, 1.15) under a sin^2
+#:   envelope of ``wake_cycles`` periods, from ``wake_from_deg`` +- ``wake_spread_deg``
+#:   (small craft at harbour speeds: 0.1-0.4 m, 1.5-3.5 s, 5-10 waves, e.g. PIANC WG 41, 2003);
+#: * the crew moving on deck (``crew_*``, :data:`CREW_POSITIONS_LB`): step heel and trim changes;
+#: * the engine idling in neutral (``engine_order_force_n``: the 2nd order at ``engine_idle_rpm``, orders
+#:   as :data:`ENGINE_ORDERS`, at the engine's mount aft, mostly vertical) and its roll torque.
+BOAT_PRESETS: dict[str, dict[str, float | str]] = {
+    "none": {"line_stiffness_npm": 2000.0, "line_damping_nspm": 300.0, "line_pretension_n": 400.0,
+             "line_angle_deg": 30.0, "line_length_m": 3.0, "line_height_m": 0.5,
+             "fender_stiffness_npm": 30000.0, "fender_damping_nspm": 1500.0, "fender_x_m": 2.0,
+             "wind_mean_mps": 0.0, "wind_from_deg": 270.0, "turbulence_intensity": 0.0, "gust_spectrum": "kaimal",
+             "wind_cx": 0.7, "wind_cy": 0.9, "wake_rate_per_min": 0.0, "wake_height_m": 0.0, "wake_period_s": 2.5,
+             "wake_cycles": 6.0, "wake_from_deg": 270.0, "wake_spread_deg": 40.0, "engine_idle_rpm": 700.0,
+             "engine_order_force_n": 0.0, "engine_order_torque_nm": 0.0, "crew_cluster_rate_per_min": 0.0,
+             "crew_events_per_cluster": 2.0, "crew_load_sigma_n": 0.0},
+}
+BOAT_PRESETS["calm"] = {**BOAT_PRESETS["none"], "wind_mean_mps": 2.5, "turbulence_intensity": 0.15,
+                        "wake_rate_per_min": 0.2, "wake_height_m": 0.08, "engine_order_force_n": 80.0,
+                        "engine_order_torque_nm": 15.0, "crew_cluster_rate_per_min": 0.2, "crew_load_sigma_n": 150.0}
+BOAT_PRESETS["typical"] = {**BOAT_PRESETS["none"], "wind_mean_mps": 6.0, "turbulence_intensity": 0.2,
+                           "wake_rate_per_min": 1.0, "wake_height_m": 0.2, "engine_order_force_n": 200.0,
+                           "engine_order_torque_nm": 40.0, "crew_cluster_rate_per_min": 1.0,
+                           "crew_load_sigma_n": 250.0}
+BOAT_PRESETS["harsh"] = {**BOAT_PRESETS["typical"], "wind_mean_mps": 12.0, "turbulence_intensity": 0.25,
+                         "wake_rate_per_min": 2.0, "wake_height_m": 0.45, "wake_period_s": 3.0,
+                         "engine_order_force_n": 400.0, "engine_order_torque_nm": 80.0,
+                         "crew_cluster_rate_per_min": 2.0, "crew_load_sigma_n": 400.0}
+#: the crew on deck (``crew_*``): the occupant process of :class:`EventSchedule` (clusters, ramps, returns) at
+#: four deck positions (fore and aft, port and starboard, 0.3 L and 0.25 B from the centre of mass); a
+#: person moving on deck shifts weight (a couple: the boat's total load does not change)
+CREW_POSITIONS_LB = ((0.3, 0.25), (0.3, -0.25), (-0.3, 0.25), (-0.3, -0.25))
+#: wake packets: the kernel has this many slots (packets overlapping in time go to alternate slots)
+WAKE_SLOTS = 2
+WAKE_COLS = 6          # per slot: amplitude (m, envelope applied), k (rad/m), omega (rad/s), dir N, dir W, phase
+
+
+def preset_figures(presets: dict, preset: str, table: dict | None) -> dict:
+    """The figures of ``presets[preset]`` overridden by the ``[vehicle.disturbance]`` keys set."""
+    if preset not in presets:
+        raise ConfigError(f"vehicle.disturbances must be one of {', '.join(presets)}, got {preset!r}",
+                          key="vehicle.disturbances")
+    out = dict(presets[preset])
+    for k, v in (table or {}).items():
+        if v is not None:
+            out[k] = v
+    return out
+
+
+class WakeSchedule:
+    """Wake packets of passing craft: a Poisson process drawn in blocks of :data:`EVENT_BLOCK_S`, each block
+    from its own generator (``vehicle.wakes``), so that the schedule does not depend on the chunking.
+
+    A packet is ``(t0, duration, a, T, from_rad, phase, slot)``; its elevation at a point ``r`` (world) is
+    ``a sin^2(pi (t - t0) / D) cos(k d.r - omega t + phase)`` for ``t0 <= t <= t0 + D`` (deep water:
+    ``omega^2 = g k``), ``d`` the direction it travels."""
+
+    def __init__(self, fig: dict, rng: np.random.Generator | None, g: float = 9.80665):
+        self.fig, self.rng, self.g = fig, rng, g
+        self.packets: list[tuple[float, float, float, float, float, float, int]] = []
+        self.blocks = 0
+        self._slot_end = [-math.inf] * WAKE_SLOTS
+
+    def set_packets(self, packets: list[tuple[float, float, float, float]]) -> None:
+        """Replace the schedule by ``packets`` (t0 s, height m, period s, from deg), no random draws (a
+        controlled test); ``wake_cycles`` periods each, phase 0."""
+        self.packets = []
+        self._slot_end = [-math.inf] * WAKE_SLOTS
+        for t0, H, T, frm in packets:
+            self._add(t0, 0.5 * H, T, math.radians(frm), 0.0)
+        self.blocks = 10 ** 9
+
+    def _add(self, t0: float, a: float, T: float, frm: float, ph: float) -> None:
+        D = float(self.fig["wake_cycles"]) * T
+        slot = min(range(WAKE_SLOTS), key=lambda s: self._slot_end[s])
+        t0 = max(t0, self._slot_end[slot])              # a slot holds one packet at a time
+        self._slot_end[slot] = t0 + D
+        self.packets.append((t0, D, a, T, frm, ph, slot))
+
+    def ensure(self, t_max: float) -> None:
+        need = int(max(t_max, 0.0) // EVENT_BLOCK_S) + 2
+        fig = self.fig
+        lam = fig["wake_rate_per_min"] / 60.0
+        while self.blocks < need:
+            b = self.blocks
+            self.blocks += 1
+            if lam <= 0.0 or fig["wake_height_m"] <= 0.0:
+                continue
+            r = named_rng(self.rng, "vehicle.wakes", b)
+            k = r.poisson(lam * EVENT_BLOCK_S)
+            t0 = np.sort(b * EVENT_BLOCK_S + r.uniform(0.0, EVENT_BLOCK_S, k))
+            H = fig["wake_height_m"] * r.uniform(0.6, 1.4, k)
+            T = fig["wake_period_s"] * r.uniform(0.85, 1.15, k)
+            frm = np.radians(fig["wake_from_deg"] + fig["wake_spread_deg"] * r.uniform(-1.0, 1.0, k))
+            ph = r.uniform(0.0, 2.0 * math.pi, k)
+            for i in range(k):
+                self._add(float(t0[i]), 0.5 * float(H[i]), float(T[i]), float(frm[i]), float(ph[i]))
+
+    def inputs(self, t: NDArray) -> NDArray:
+        """The kernel's wake columns at times ``t`` (n,): shape (n, WAKE_SLOTS * WAKE_COLS)."""
+        self.ensure(float(t[-1]) + 60.0)
+        X = np.zeros((len(t), WAKE_SLOTS * WAKE_COLS))
+        for t0, D, a, T, frm, ph, slot in self.packets:
+            if t0 > t[-1] or t0 + D < t[0]:
+                continue
+            i0, i1 = np.searchsorted(t, [t0, t0 + D])
+            if i1 <= i0:
+                continue
+            om = 2.0 * math.pi / T
+            c = slot * WAKE_COLS
+            X[i0:i1, c] = a * np.sin(math.pi * (t[i0:i1] - t0) / D) ** 2
+            # the wave travels towards frm + 180 deg: direction (north, west)
+            X[i0:i1, c + 1:c + 6] = (om * om / self.g, om, -math.cos(frm), math.sin(frm), ph)
+        return X
+
+
+# ====================================================================================== quadrotor
+#: the hovering quadrotor's disturbances (``[vehicle] kind = "quadrotor"``; docs/disturbances.md).
+#:
+#: * rotor lines per motor: each motor's speed from its thrust ``n = sqrt(T / (C_T rho D^4))`` (10 inch
+#:   propeller, C_T 0.1: 85 rev/s at the 3.7 N of hover), its own thrust coefficient (a spread
+#:   ``motor_spread`` x N(0, 1) between the motors: propellers and motors of one batch differ by a few %), the
+#:   phase integrated from it in the kernel; a rotating imbalance force ``rotor_imbalance_n`` x (n/n_hover)^2
+#:   in the rotor plane at the shaft rate (G 6.3 balance of ISO 21940-11 for a 10 g propeller: about 0.3 N at
+#:   85 rev/s), and a thrust ripple ``blade_pass_ripple_n`` x (n/n_hover)^2 at the blade-pass rate (2 n);
+#: * frame modes: each arm's first bending mode (``arm_mode_hz`` x (1 + 0.03 N(0, 1)), damping ratio
+#:   ``arm_mode_damping``, modal mass 60 g: the motor and a third of the arm) between the rotor's vertical
+#:   force ripple and the hub: the hub sees the spring and damper force of the mode (carbon arms of a 450
+#:   frame: 60-150 Hz);
+#: * turbulent thrust: broadband thrust noise per rotor, RMS ``thrust_noise_n`` (5-50 Hz);
+#: * the noisy state estimate the controller flies on: attitude error (Gauss-Markov, ``estimate_tilt_sigma_deg``
+#:   per horizontal axis, ``estimate_heading_sigma_deg``, correlation ``estimate_attitude_time_s``: an AHRS
+#:   whose gyro drift is corrected by the accelerometer and the magnetometer), white rate noise of the gyro
+#:   ``estimate_rate_noise_dps_rthz`` (deg/s/sqrt(Hz): a consumer MEMS gyro, 0.005-0.015), position error
+#:   (smooth second-order Gauss-Markov, :func:`gauss_markov2`: ``estimate_position_sigma_m`` horizontal, half
+#:   of it vertical, ``estimate_position_time_s``: GNSS and barometer through the navigation filter) and
+#:   velocity error (the same, ``estimate_velocity_sigma_mps``, ``estimate_velocity_time_s``);
+#: * wind: mean ``wind_mean_mps`` from ``wind_from_deg`` plus the IEC gusts of :func:`gust_record` at the
+#:   flight altitude (vertical: sigma 0.5 s_u, scale 0.66 Lambda, IEC 61400-1 Annex C), through the rotor and
+#:   body drag of :mod:`.quadrotor`.
+QUAD_PRESETS: dict[str, dict[str, float | str]] = {
+    "none": {"rotor_imbalance_n": 0.0, "blade_pass_ripple_n": 0.0, "motor_spread": 0.0, "arm_mode_hz": 95.0,
+             "arm_mode_damping": 0.03, "thrust_noise_n": 0.0, "estimate_tilt_sigma_deg": 0.0,
+             "estimate_heading_sigma_deg": 0.0, "estimate_attitude_time_s": 3.0,
+             "estimate_rate_noise_dps_rthz": 0.0, "estimate_position_sigma_m": 0.0, "estimate_position_time_s": 8.0,
+             "estimate_velocity_sigma_mps": 0.0, "estimate_velocity_time_s": 1.0, "wind_mean_mps": 0.0,
+             "wind_from_deg": 270.0,
+             "turbulence_intensity": 0.0, "gust_spectrum": "kaimal"},
+}
+QUAD_PRESETS["calm"] = {**QUAD_PRESETS["none"], "rotor_imbalance_n": 0.15, "blade_pass_ripple_n": 0.1,
+                        "motor_spread": 0.02, "thrust_noise_n": 0.02, "estimate_tilt_sigma_deg": 0.1,
+                        "estimate_heading_sigma_deg": 0.3, "estimate_rate_noise_dps_rthz": 0.005,
+                        "estimate_position_sigma_m": 0.2, "estimate_velocity_sigma_mps": 0.05,
+                        "wind_mean_mps": 1.5, "turbulence_intensity": 0.15}
+QUAD_PRESETS["typical"] = {**QUAD_PRESETS["none"], "rotor_imbalance_n": 0.3, "blade_pass_ripple_n": 0.2,
+                           "motor_spread": 0.03, "thrust_noise_n": 0.05, "estimate_tilt_sigma_deg": 0.3,
+                           "estimate_heading_sigma_deg": 1.0, "estimate_rate_noise_dps_rthz": 0.01,
+                           "estimate_position_sigma_m": 0.5, "estimate_velocity_sigma_mps": 0.08,
+                           "wind_mean_mps": 4.0, "turbulence_intensity": 0.2}
+QUAD_PRESETS["harsh"] = {**QUAD_PRESETS["typical"], "rotor_imbalance_n": 0.8, "blade_pass_ripple_n": 0.5,
+                         "motor_spread": 0.05, "thrust_noise_n": 0.15, "estimate_tilt_sigma_deg": 0.8,
+                         "estimate_heading_sigma_deg": 3.0, "estimate_rate_noise_dps_rthz": 0.02,
+                         "estimate_position_sigma_m": 1.5, "estimate_velocity_sigma_mps": 0.3,
+                         "wind_mean_mps": 8.0, "turbulence_intensity": 0.25}
+#: propeller: diameter (m) and thrust coefficient (T = C_T rho n^2 D^4, n in rev/s): a 10 inch two-blade
+PROP_D_M, PROP_CT, PROP_BLADES = 0.254, 0.1, 2
+ARM_MODAL_MASS_KG = 0.06
+THRUST_NOISE_BAND_HZ = (5.0, 50.0)
+
+
+def rotor_rev_s(thrust_n, ct: float = PROP_CT) -> NDArray:
+    """Rotor speed (rev/s) for a thrust (N): ``n = sqrt(T / (C_T rho D^4))``."""
+    return np.sqrt(np.maximum(thrust_n, 0.0) / (ct * AIR_DENSITY_KGPM3 * PROP_D_M ** 4))
+
+
+def gauss_markov(n: int, dt: float, sigma: NDArray, tau: float, state: NDArray, rng: np.random.Generator
+                 ) -> tuple[NDArray, NDArray]:
+    """``n`` steps of first-order Gauss-Markov processes (one per column of ``sigma``) from ``state``
+    (vectorised, ``scipy.signal.lfilter``): x_k = phi x_(k-1) + sigma sqrt(1 - phi^2) w_k, phi = e^(-dt/tau)."""
+    phi = math.exp(-dt / tau)
+    xi = rng.standard_normal((n, len(sigma))) * (np.asarray(sigma) * math.sqrt(1.0 - phi * phi))
+    x, _ = lfilter([1.0], [1.0, -phi], xi, axis=0, zi=(phi * state)[None])
+    return x, x[-1].copy()
+
+
+def gauss_markov2(n: int, dt: float, sigma: NDArray, tau: float, state: NDArray, rng: np.random.Generator
+                  ) -> tuple[NDArray, NDArray]:
+    """A smooth (second-order) Gauss-Markov error of standard deviation ``sigma``: a first-order process of
+    sigma sqrt(2) through a first-order lag of the same ``tau`` (an estimator's position and velocity errors
+    have no white derivative).  ``state``: (2, k), the two stages' last values."""
+    x1, s1 = gauss_markov(n, dt, np.asarray(sigma) * math.sqrt(2.0), tau, state[0], rng)
+    phi = math.exp(-dt / tau)
+    x2, _ = lfilter([1.0 - phi], [1.0, -phi], x1, axis=0, zi=(phi * state[1])[None])
+    return x2, np.stack([s1, x2[-1]])

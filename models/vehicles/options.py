@@ -58,6 +58,69 @@ class CarDisturbance(_Options):
     engine_floor_n: float | None = Field(None, ge=0.0, le=5000.0, description="broadband RMS 10-200 Hz")
 
 
+class BoatDisturbance(_Options):
+    """``[vehicle.disturbance]`` of a boat (SI; unset keys come from the ``disturbances`` preset,
+    :data:`alignlab.models.vehicles.disturbances.BOAT_PRESETS`; figures for the launch, forces and stiffnesses
+    scaled by the mass ratio for the other hulls).  Sources: docs/disturbances.md."""
+
+    # mooring (moored = true): bow and stern lines (tension only) to a quay to port, two fenders (compression only)
+    line_stiffness_npm: float | None = Field(None, ge=0.0, le=1e6)
+    line_damping_nspm: float | None = Field(None, ge=0.0, le=1e6)
+    line_pretension_n: float | None = Field(None, ge=0.0, le=1e5)
+    line_angle_deg: float | None = Field(None, ge=0.0, le=90.0, description="from the hull axis, towards the quay")
+    line_length_m: float | None = Field(None, gt=0.0, le=50.0)
+    line_height_m: float | None = Field(None, ge=-2.0, le=5.0, description="fairleads above the CoM")
+    fender_stiffness_npm: float | None = Field(None, ge=0.0, le=1e7)
+    fender_damping_nspm: float | None = Field(None, ge=0.0, le=1e6)
+    fender_x_m: float | None = Field(None, ge=0.0, le=4.0, description="fenders at +- this from the CoM")
+    # wind: mean + IEC gusts through fore-aft and side drag coefficients on the hull's areas
+    wind_mean_mps: float | None = Field(None, ge=0.0, le=40.0)
+    wind_from_deg: float | None = Field(None, ge=-360.0, le=360.0)
+    turbulence_intensity: float | None = Field(None, ge=0.0, le=1.0)
+    gust_spectrum: Literal["kaimal", "von-karman"] | None = None
+    wind_cx: float | None = Field(None, ge=0.0, le=3.0)
+    wind_cy: float | None = Field(None, ge=0.0, le=3.0)
+    # wakes of passing craft: a Poisson process of wave packets
+    wake_rate_per_min: float | None = Field(None, ge=0.0, le=60.0)
+    wake_height_m: float | None = Field(None, ge=0.0, le=3.0, description="crest to trough")
+    wake_period_s: float | None = Field(None, ge=0.5, le=15.0)
+    wake_cycles: float | None = Field(None, ge=1.0, le=50.0)
+    wake_from_deg: float | None = Field(None, ge=-360.0, le=360.0)
+    wake_spread_deg: float | None = Field(None, ge=0.0, le=180.0)
+    # the engine idling in neutral
+    engine_idle_rpm: float | None = Field(None, ge=300.0, le=3000.0)
+    engine_order_force_n: float | None = Field(None, ge=0.0, le=1e5)
+    engine_order_torque_nm: float | None = Field(None, ge=0.0, le=1e5)
+    # the crew moving on deck: clustered Poisson weight shifts
+    crew_cluster_rate_per_min: float | None = Field(None, ge=0.0, le=60.0)
+    crew_events_per_cluster: float | None = Field(None, ge=0.0, le=50.0)
+    crew_load_sigma_n: float | None = Field(None, ge=0.0, le=1e5)
+
+
+class QuadrotorDisturbance(_Options):
+    """``[vehicle.disturbance]`` of a quadrotor (SI; unset keys come from the ``disturbances`` preset,
+    :data:`alignlab.models.vehicles.disturbances.QUAD_PRESETS`).  Sources: docs/disturbances.md."""
+
+    rotor_imbalance_n: float | None = Field(None, ge=0.0, le=20.0, description="at the hover shaft rate")
+    blade_pass_ripple_n: float | None = Field(None, ge=0.0, le=20.0, description="thrust ripple at hover")
+    motor_spread: float | None = Field(None, ge=0.0, le=0.3, description="1-sigma spread of the thrust coefficients")
+    arm_mode_hz: float | None = Field(None, ge=10.0, le=400.0)
+    arm_mode_damping: float | None = Field(None, gt=0.0, le=1.0)
+    thrust_noise_n: float | None = Field(None, ge=0.0, le=10.0, description="RMS per rotor, 5-50 Hz")
+    estimate_tilt_sigma_deg: float | None = Field(None, ge=0.0, le=10.0)
+    estimate_heading_sigma_deg: float | None = Field(None, ge=0.0, le=30.0)
+    estimate_attitude_time_s: float | None = Field(None, gt=0.0, le=1000.0)
+    estimate_rate_noise_dps_rthz: float | None = Field(None, ge=0.0, le=1.0)
+    estimate_position_sigma_m: float | None = Field(None, ge=0.0, le=20.0)
+    estimate_position_time_s: float | None = Field(None, gt=0.0, le=1000.0)
+    estimate_velocity_sigma_mps: float | None = Field(None, ge=0.0, le=5.0)
+    estimate_velocity_time_s: float | None = Field(None, gt=0.0, le=1000.0)
+    wind_mean_mps: float | None = Field(None, ge=0.0, le=20.0)
+    wind_from_deg: float | None = Field(None, ge=-360.0, le=360.0)
+    turbulence_intensity: float | None = Field(None, ge=0.0, le=1.0)
+    gust_spectrum: Literal["kaimal", "von-karman"] | None = None
+
+
 class CarOptions(_Options):
     kind: Literal["car"] = "car"
     disturbances: Literal["none", "calm", "typical", "harsh"] = "none"
@@ -80,6 +143,8 @@ class BoatOptions(_Options):
     """``[vehicle]`` of a boat (alignlab.models.vehicles.boat)."""
 
     kind: Literal["boat"] = "boat"
+    disturbances: Literal["none", "calm", "typical", "harsh"] = "none"
+    disturbance: BoatDisturbance | None = None
     heading_deg: float = Field(0.0, ge=-360.0, le=360.0)
     engine: bool = True
     current_nw_mps: CurrentNW = (0.0, 0.0)
@@ -101,6 +166,8 @@ class QuadrotorOptions(_Options):
     """``[vehicle]`` of a quadrotor (alignlab.models.vehicles.quadrotor)."""
 
     kind: Literal["quadrotor"] = "quadrotor"
+    disturbances: Literal["none", "calm", "typical", "harsh"] = "none"
+    disturbance: QuadrotorDisturbance | None = None
     heading_deg: float = Field(0.0, ge=-360.0, le=360.0)
     start: Literal["hover", "ground"] = "hover"
     altitude_m: float = Field(10.0, ge=1.0, le=500.0)

@@ -57,8 +57,10 @@ import mujoco
 import numba
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import expm
 
 from alignlab.models.errors import ConfigError, SimulationError
+from alignlab.models.vehicles import disturbances as dist
 from alignlab.models.vehicles.base import (
     GuardLimits,
     MujocoVehicle,
@@ -88,8 +90,18 @@ WN_ATT, WN_YAW, ZETA_ATT = 12.0, 4.0, 0.8
 (Q_MASS, Q_G, Q_KP, Q_KD, Q_KI, Q_IXX, Q_IYY, Q_IZZ, Q_KR, Q_KW, Q_KRZ, Q_KWZ, Q_L, Q_KM, Q_TMAX, Q_TILT,
  Q_ARMED, Q_DT, Q_CLIN, Q_CQUAD,
  Q_TS, Q_P0, Q_P0Y, Q_P0Z, Q_V0, Q_V0Y, Q_V0Z, Q_A, Q_AY, Q_AZ, Q_TA, Q_PSI0, Q_R, Q_TR,
- Q_IX, Q_IY, Q_IZ) = range(37)
+ Q_IX, Q_IY, Q_IZ, Q_DIST) = range(38)
 Q_SIZE = 40
+#: the disturbance block (``disturbances`` != none) starts at P[int(P[Q_DIST])] (0: none): per rotor (4 each)
+#: position body xyz (12), spin sign, thrust coefficient, lagged thrust, shaft phase, blade-pass phase offset,
+#: arm-mode state q, qdot and its exact discrete transition (phi 4, gamma 2) and stiffness, damping; then
+#: the imbalance and ripple forces at hover, the hover rev/s, the motor lag and dt
+QD_POS, QD_SPIN, QD_CT, QD_TF, QD_PH, QD_BP, QD_Q, QD_QD, QD_PHI, QD_GAM, QD_K, QD_C = (
+    0, 12, 16, 20, 24, 28, 32, 36, 40, 56, 64, 68)
+QD_FIMB, QD_FBP, QD_NH, QD_TAU, QD_DT, QD_SIZE = 72, 73, 74, 75, 76, 77
+#: per-step inputs with disturbances: wind (3), attitude error (3, body rotation vector), rate noise (3),
+#: position error (3), velocity error (3), thrust noise per rotor (4)
+X_ATT, X_RATE, X_POS, X_VEL, X_THR, X_COLS = 3, 6, 9, 12, 15, 19
 
 
 @numba.njit(nogil=True, cache=True)
@@ -106,15 +118,30 @@ def _quad_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
     if P[Q_ARMED] == 0.0:
         for i in range(8):
             ctrl[i] = 0.0
+        if P[Q_DIST] != 0.0:
+            xfrc[1, 3] = xfrc[1, 4] = xfrc[1, 5] = 0.0
         return
+    qx, qy, qz = qpos[0], qpos[1], qpos[2]
+    wx, wy, wz = qvel[3], qvel[4], qvel[5]
+    D = int(P[Q_DIST])
+    t0, t1, t2, t3, t4, t5, t6, t7, t8 = r00, r01, r02, r10, r11, r12, r20, r21, r22   # the true attitude
+    if D != 0:
+        # the controller flies on its estimate: R_hat = R (I + [d x]), rates, position and velocity with errors
+        dxr, dyr, dzr = x[X_ATT], x[X_ATT + 1], x[X_ATT + 2]
+        r00, r01, r02 = t0 + t1 * dzr - t2 * dyr, -t0 * dzr + t1 + t2 * dxr, t0 * dyr - t1 * dxr + t2
+        r10, r11, r12 = t3 + t4 * dzr - t5 * dyr, -t3 * dzr + t4 + t5 * dxr, t3 * dyr - t4 * dxr + t5
+        r20, r21, r22 = t6 + t7 * dzr - t8 * dyr, -t6 * dzr + t7 + t8 * dxr, t6 * dyr - t7 * dxr + t8
+        wx, wy, wz = wx + x[X_RATE], wy + x[X_RATE + 1], wz + x[X_RATE + 2]
+        qx, qy, qz = qx + x[X_POS], qy + x[X_POS + 1], qz + x[X_POS + 2]
+        vx, vy, vz = vx + x[X_VEL], vy + x[X_VEL + 1], vz + x[X_VEL + 2]
     m, g = P[Q_MASS], P[Q_G]
     # reference trajectory
     tau = t - P[Q_TS]
     ta = min(max(tau, 0.0), P[Q_TA])
     on = 1.0 if tau < P[Q_TA] else 0.0
-    ex = P[Q_P0] + P[Q_V0] * tau + P[Q_A] * (0.5 * ta * ta + ta * (tau - ta)) - qpos[0]
-    ey = P[Q_P0Y] + P[Q_V0Y] * tau + P[Q_AY] * (0.5 * ta * ta + ta * (tau - ta)) - qpos[1]
-    ez = P[Q_P0Z] + P[Q_V0Z] * tau + P[Q_AZ] * (0.5 * ta * ta + ta * (tau - ta)) - qpos[2]
+    ex = P[Q_P0] + P[Q_V0] * tau + P[Q_A] * (0.5 * ta * ta + ta * (tau - ta)) - qx
+    ey = P[Q_P0Y] + P[Q_V0Y] * tau + P[Q_AY] * (0.5 * ta * ta + ta * (tau - ta)) - qy
+    ez = P[Q_P0Z] + P[Q_V0Z] * tau + P[Q_AZ] * (0.5 * ta * ta + ta * (tau - ta)) - qz
     evx = P[Q_V0] + P[Q_A] * ta - vx
     evy = P[Q_V0Y] + P[Q_AY] * ta - vy
     evz = P[Q_V0Z] + P[Q_AZ] * ta - vz
@@ -158,7 +185,6 @@ def _quad_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
     wdx = yr * (r00 * b3x + r10 * b3y + r20 * b3z)
     wdy = yr * (r01 * b3x + r11 * b3y + r21 * b3z)
     wdz = yr * (r02 * b3x + r12 * b3y + r22 * b3z)
-    wx, wy, wz = qvel[3], qvel[4], qvel[5]
     Ixx, Iyy, Izz = P[Q_IXX], P[Q_IYY], P[Q_IZZ]
     tqx = -P[Q_KR] * Ixx * eRx - P[Q_KW] * Ixx * (wx - wdx) + (Izz - Iyy) * wy * wz
     tqy = -P[Q_KR] * Iyy * eRy - P[Q_KW] * Iyy * (wy - wdy) + (Ixx - Izz) * wz * wx
@@ -175,6 +201,52 @@ def _quad_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
     ctrl[1] = min(max(u1, 0.0), tm)
     ctrl[2] = min(max(u2, 0.0), tm)
     ctrl[3] = min(max(u3, 0.0), tm)
+    if D != 0:
+        _rotor_lines(P, D, ctrl, x, xfrc, t0, t1, t2, t3, t4, t5, t6, t7, t8)
+
+
+@numba.njit(nogil=True, cache=True)
+def _rotor_lines(P, D, ctrl, x, xfrc, r00, r01, r02, r10, r11, r12, r20, r21, r22):  # pragma: no cover - compiled
+    """Per-motor lines and frame modes (:data:`~.disturbances.QUAD_PRESETS`): each rotor's speed from its lagged
+    thrust, the imbalance force rotating at the shaft rate in the rotor plane, the blade-pass thrust ripple
+    and the turbulent thrust through the arm's bending mode to the hub (force and torque on the frame)."""
+    dt, tau = P[D + QD_DT], P[D + QD_TAU]
+    rho_d4 = 1.225 * 0.254 ** 4                          # disturbances.AIR_DENSITY_KGPM3, PROP_D_M
+    nh = P[D + QD_NH]
+    Fx = Fy = Fz = Mx = My = Mz = 0.0
+    for i in range(4):
+        tf = P[D + QD_TF + i] + dt / tau * (ctrl[i] - P[D + QD_TF + i])   # the motor's lag (as the actuator)
+        P[D + QD_TF + i] = tf
+        n = math.sqrt(max(tf, 0.0) / (P[D + QD_CT + i] * rho_d4))        # rev/s
+        ph = P[D + QD_PH + i] + 2.0 * math.pi * n * dt
+        if ph > 2.0 * math.pi:
+            ph -= 2.0 * math.pi
+        P[D + QD_PH + i] = ph
+        sc = (n / nh) ** 2
+        fi = P[D + QD_FIMB] * sc
+        sp = P[D + QD_SPIN + i]
+        fxi, fyi = fi * math.cos(ph), sp * fi * math.sin(ph)                # rotating in the rotor plane
+        exc = P[D + QD_FBP] * sc * math.sin(2.0 * ph + P[D + QD_BP + i]) + x[X_THR + i]
+        # the arm's bending mode (exact zero-order-hold transition), the hub feels k q + c qdot
+        j = D + QD_PHI + 4 * i
+        q, qd = P[D + QD_Q + i], P[D + QD_QD + i]
+        q, qd = (P[j] * q + P[j + 1] * qd + P[D + QD_GAM + 2 * i] * exc,
+                 P[j + 2] * q + P[j + 3] * qd + P[D + QD_GAM + 2 * i + 1] * exc)
+        P[D + QD_Q + i], P[D + QD_QD + i] = q, qd
+        fzi = P[D + QD_K + i] * q + P[D + QD_C + i] * qd
+        rx, ry, rz = P[D + QD_POS + 3 * i], P[D + QD_POS + 3 * i + 1], P[D + QD_POS + 3 * i + 2]
+        Fx += fxi
+        Fy += fyi
+        Fz += fzi
+        Mx += ry * fzi - rz * fyi
+        My += rz * fxi - rx * fzi
+        Mz += rx * fyi - ry * fxi
+    xfrc[1, 0] += r00 * Fx + r01 * Fy + r02 * Fz
+    xfrc[1, 1] += r10 * Fx + r11 * Fy + r12 * Fz
+    xfrc[1, 2] += r20 * Fx + r21 * Fy + r22 * Fz
+    xfrc[1, 3] = r00 * Mx + r01 * My + r02 * Mz
+    xfrc[1, 4] = r10 * Mx + r11 * My + r12 * Mz
+    xfrc[1, 5] = r20 * Mx + r21 * My + r22 * Mz
 
 
 
@@ -203,7 +275,11 @@ class Quadrotor(MujocoVehicle):
     rotor_vibration : bool; blade_pass_hz : Hz; vibration_mps2 : m/s^2 -- blade-pass vibration.
     wind_nw_mps : (2,) m/s; gust_sigma_mps : m/s; gust_time_s : s -- wind and gusts.
     physics_hz, control_hz : Hz; gravity_mps2 : m/s^2; settle_s : s (pre-roll of the disturbances).
-    rng : numpy Generator or None -- vibration phases and gusts.
+    rng : numpy Generator or None -- vibration phases and gusts; the disturbances spawn their own generators
+        from its seed sequence (:func:`~.disturbances.named_rng`).
+    disturbances : ``none`` | ``calm`` | ``typical`` | ``harsh`` -- the preset of :data:`~.disturbances.QUAD_PRESETS`
+        (per-motor lines, frame modes, the noisy state estimate the controller flies on, IEC gusts).
+    disturbance : dict or None -- ``[vehicle.disturbance]``: figures overriding the preset's.
     """
 
     kind = "quadrotor"
@@ -233,7 +309,11 @@ class Quadrotor(MujocoVehicle):
                  blade_pass_hz: float = 170.0, vibration_mps2: float = 1.5, wind_nw_mps=(0.0, 0.0),
                  gust_sigma_mps: float = 0.0, gust_time_s: float = 2.0, physics_hz: float = 1000.0,
                  control_hz: float = 20.0, gravity_mps2: float = G0, settle_s: float = 5.0,
-                 rng: np.random.Generator | None = None, solver: dict | None = None):
+                 rng: np.random.Generator | None = None, solver: dict | None = None,
+                 disturbances: str = "none", disturbance: dict | None = None):
+        self.disturbance_figures = dist.preset_figures(dist.QUAD_PRESETS, disturbances, disturbance)
+        self.disturbances = disturbances
+        self._disturbed = disturbances != "none" or any(v is not None for v in (disturbance or {}).values())
         if start not in ("hover", "ground"):
             raise ConfigError(f"vehicle.start must be 'hover' or 'ground', got {start!r}", key="vehicle.start")
         wind = check_vec2(wind_nw_mps, "vehicle.wind_nw_mps", 20.0)
@@ -298,6 +378,8 @@ class Quadrotor(MujocoVehicle):
         else:
             d.qpos[:3] = [0.0, 0.0, self.ground_z_m]
         P[Q_P0:Q_P0 + 3] = d.qpos[:3]
+        if self._disturbed:
+            self._init_disturbances(m, rng, gravity_mps2)
         self._airborne = start == "hover"
         mujoco.mj_forward(m, d)
         self._capture_state()
@@ -322,7 +404,7 @@ class Quadrotor(MujocoVehicle):
                 raise SimulationError("quadrotor: did not come to rest on the ground")
             self._capture_state()
             self._freeze()
-        elif n > 0 and (self.rotor_vibration or self.gust_sigma_mps > 0 or any(self.wind_nw_mps)):
+        elif n > 0 and (self.rotor_vibration or self.gust_sigma_mps > 0 or any(self.wind_nw_mps) or self._disturbed):
             U = np.zeros((n, self._nctrl))
             self._disturbance(-n, U)
             S = np.empty((n, self._nstate))
@@ -331,6 +413,91 @@ class Quadrotor(MujocoVehicle):
             # the pre-roll drifted the hover point a little: hold where we are now
             self._P[Q_P0:Q_P0 + 3] = self._state[0, :3]
             self._P[Q_IX:Q_IZ + 1] = 0.0
+
+    # ------------------------------------------------------------ disturbances
+    def _init_disturbances(self, m: mujoco.MjModel, rng: np.random.Generator | None, g: float) -> None:
+        """The kernel's disturbance block (:data:`QD_SIZE`), the per-motor spreads, the noise generators and
+        the gust and thrust-noise records (:data:`~.disturbances.QUAD_PRESETS`)."""
+        fig = self.disturbance_figures
+        r = dist.named_rng(rng, "vehicle.rotors")
+        Bk = np.zeros(QD_SIZE)
+        dt = self.physics_dt
+        for i in range(4):
+            Bk[QD_POS + 3 * i:QD_POS + 3 * i + 3] = m.site(f"rotor{i}").pos
+            Bk[QD_SPIN + i] = 1.0 if i in (0, 2) else -1.0        # rotor0 / rotor2 anticlockwise seen from above
+        #: each motor's thrust coefficient (the spread between motors) and its arm mode (Hz)
+        self.rotor_ct = dist.PROP_CT * (1.0 + float(fig["motor_spread"]) * r.standard_normal(4))
+        self.arm_mode_hz = float(fig["arm_mode_hz"]) * (1.0 + 0.03 * r.standard_normal(4))
+        Bk[QD_CT:QD_CT + 4] = self.rotor_ct
+        hover = self.mass_kg * g / 4.0
+        Bk[QD_TF:QD_TF + 4] = hover
+        Bk[QD_PH:QD_PH + 4] = r.uniform(0.0, 2.0 * math.pi, 4)
+        Bk[QD_BP:QD_BP + 4] = r.uniform(0.0, 2.0 * math.pi, 4)
+        ma, zeta = dist.ARM_MODAL_MASS_KG, float(fig["arm_mode_damping"])
+        for i, f in enumerate(self.arm_mode_hz):
+            w = 2.0 * math.pi * f
+            A = np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]])
+            E = expm(np.block([[A, np.array([[0.0], [1.0 / ma]])], [np.zeros((1, 3))]]) * dt)
+            Bk[QD_PHI + 4 * i:QD_PHI + 4 * i + 4] = E[:2, :2].ravel()
+            Bk[QD_GAM + 2 * i:QD_GAM + 2 * i + 2] = E[:2, 2]
+            Bk[QD_K + i], Bk[QD_C + i] = ma * w * w, 2.0 * zeta * ma * w
+            Bk[QD_Q + i] = 0.0
+        Bk[QD_FIMB], Bk[QD_FBP] = fig["rotor_imbalance_n"], fig["blade_pass_ripple_n"]
+        Bk[QD_NH] = float(dist.rotor_rev_s(hover))
+        Bk[QD_TAU] = float(m.actuator("rotor0").dynprm[0])
+        Bk[QD_DT] = dt
+        self._P[Q_DIST] = len(self._P)
+        self._P = np.concatenate([self._P, Bk])
+        # the noisy estimate: Gauss-Markov attitude, position and velocity errors, white rate noise
+        self._est_rng = {k: dist.named_rng(rng, f"vehicle.estimate.{k}") for k in ("attitude", "rate", "position",
+                                                                                    "velocity")}
+        tilt, head = math.radians(float(fig["estimate_tilt_sigma_deg"])), math.radians(
+            float(fig["estimate_heading_sigma_deg"]))
+        ps, vs = float(fig["estimate_position_sigma_m"]), float(fig["estimate_velocity_sigma_mps"])
+        self._est = {"attitude": (np.array([tilt, tilt, head]), float(fig["estimate_attitude_time_s"])),
+                     "position": (np.array([ps, ps, 0.5 * ps]), float(fig["estimate_position_time_s"])),
+                     "velocity": (np.array([vs, vs, 0.5 * vs]), float(fig["estimate_velocity_time_s"]))}
+        self._est_state = {k: np.zeros(3) if k == "attitude" else np.zeros((2, 3)) for k in self._est}
+        self._rate_sigma = math.radians(float(fig["estimate_rate_noise_dps_rthz"])) * math.sqrt(self.physics_hz)
+        hi = min(dist.THRUST_NOISE_BAND_HZ[1], 0.4 * self.physics_hz)
+        r_t = dist.named_rng(rng, "vehicle.thrust_noise")
+        self._thrust_noise = np.stack([dist.band_noise(dist.FLOOR_SAMPLES, dt, dist.THRUST_NOISE_BAND_HZ[0], hi,
+                                                       float(fig["thrust_noise_n"]), r_t) for _ in range(4)])
+        # wind: mean + IEC gusts at the flight altitude (u, v: gust_record; w: sigma 0.5 s_u, L 0.66 Lambda)
+        frm = math.radians(float(fig["wind_from_deg"]))
+        self._wind_dir = np.array([-math.cos(frm), math.sin(frm)])
+        self._wind_U = U = float(fig["wind_mean_mps"])
+        z = min(max(self.altitude_m, 1.5), 60.0)
+        r_w = dist.named_rng(rng, "vehicle.wind")
+        self._gusts = np.zeros((3, dist.GUST_SAMPLES))
+        if U > 0 and fig["turbulence_intensity"] > 0:
+            self._gusts[:2] = dist.gust_record(U, float(fig["turbulence_intensity"]), str(fig["gust_spectrum"]), r_w,
+                                               z_m=z)
+            f = np.fft.rfftfreq(dist.GUST_SAMPLES, dist.GUST_DT_S)
+            fn = dist.kaimal_psd if fig["gust_spectrum"] == "kaimal" else dist.von_karman_psd
+            s_u = float(fig["turbulence_intensity"]) * U
+            self._gusts[2] = dist.synthesise(fn(f, 0.5 * s_u, 0.66 * 0.7 * z, U), f[1] - f[0], dist.GUST_SAMPLES, r_w)
+
+    def _disturbance_inputs(self, k0: int, n: int, X: NDArray) -> None:
+        t = (k0 + np.arange(n)) * self.physics_dt
+        if self._wind_U > 0.0:
+            tg = np.mod(t, dist.GUST_SAMPLES * dist.GUST_DT_S)
+            gg = np.arange(dist.GUST_SAMPLES + 1) * dist.GUST_DT_S
+            gu, gv, gw = (np.interp(tg, gg, np.append(c, c[0])) for c in self._gusts)
+            d = self._wind_dir
+            X[:, 0] += (self._wind_U + gu) * d[0] - gv * d[1]
+            X[:, 1] += (self._wind_U + gu) * d[1] + gv * d[0]
+            X[:, 2] += gw
+        for k, col in (("attitude", X_ATT), ("position", X_POS), ("velocity", X_VEL)):
+            sig, tau = self._est[k]
+            if sig.any():
+                gm = dist.gauss_markov if k == "attitude" else dist.gauss_markov2
+                X[:, col:col + 3], self._est_state[k] = gm(n, self.physics_dt, sig, tau, self._est_state[k],
+                                                           self._est_rng[k])
+        if self._rate_sigma > 0.0:
+            X[:, X_RATE:X_RATE + 3] = self._rate_sigma * self._est_rng["rate"].standard_normal((n, 3))
+        idx = np.mod(k0 + np.arange(n), dist.FLOOR_SAMPLES)
+        X[:, X_THR:X_THR + 4] = self._thrust_noise[:, idx].T
 
     # ---------------------------------------------------------- plan checks
     @classmethod
@@ -494,8 +661,11 @@ class Quadrotor(MujocoVehicle):
             out[:, col] = 0.25 * self._vib_amp_n * np.sin(w + self._vib_dphase[i])
 
     def _force_inputs(self, k0: int, n: int) -> NDArray:
-        X = np.empty((n, 3))
+        X = np.empty((n, X_COLS if self._disturbed else 3))
         X[:, 0], X[:, 1], X[:, 2] = self.wind_nw_mps[0], self.wind_nw_mps[1], 0.0
+        if self._disturbed:
+            X[:, 3:] = 0.0
+            self._disturbance_inputs(k0, n, X)
         if self.gust_sigma_mps > 0:
             from scipy.signal import lfilter
 
@@ -504,7 +674,7 @@ class Quadrotor(MujocoVehicle):
             xi = self._rng.standard_normal((n, 3)) * sig * math.sqrt(1.0 - phi * phi)
             g, zf = lfilter([1.0], [1.0, -phi], xi, axis=0, zi=(phi * self._gust_state)[None])
             self._gust_state = g[-1].copy()
-            X += g
+            X[:, :3] += g
         return X
 
     def _extras(self, states: NDArray) -> dict[str, NDArray]:
