@@ -681,7 +681,7 @@ class Boat(MujocoVehicle):
             Lm, zl = float(fig["line_length_m"]) * lr, float(fig["line_height_m"]) * lr
             xb = self._c["X_BOW"]
             for i, sgn in enumerate((1.0, -1.0)):      # bow line leads forward, stern line aft, both to port
-                b = np.array([sgn * xb, 0.35 * B, zl])
+                b = np.array([sgn * xb, 0.0, zl])          # stem and transom cleats, on the centreline
                 p = q[:2] + b[0] * ex + b[1] * ey
                 bol = p + Lm * (sgn * math.cos(a) * ex + math.sin(a) * ey)
                 Bk[B_LINES + 10 * i:B_LINES + 10 * i + 10] = (
