@@ -724,6 +724,7 @@ class Boat(MujocoVehicle):
         z_top = max(1.5, h.depth_m - T + h.super_height_m)
         self._gusts = dist.gust_record(self._wind_U, float(fig["turbulence_intensity"]), str(fig["gust_spectrum"]),
                                        dist.named_rng(rng, "vehicle.wind"), z_m=z_top)
+        self._gust_table = dist.periodic_table(self._gusts)
         #: the wake packets of passing craft (:class:`~.disturbances.WakeSchedule`)
         self.wakes = dist.WakeSchedule(fig, rng, g)
         #: the crew moving on deck (:class:`~.disturbances.EventSchedule` at CREW_POSITIONS_LB)
@@ -741,10 +742,7 @@ class Boat(MujocoVehicle):
         X = np.zeros((n, X_WAKE + dist.WAKE_SLOTS * dist.WAKE_COLS))
         X[:, 0], X[:, 1] = self._wind_mean
         if self._wind_U > 0.0:
-            tg = np.mod(t, dist.GUST_SAMPLES * dist.GUST_DT_S)
-            gg = np.arange(dist.GUST_SAMPLES + 1) * dist.GUST_DT_S
-            gu = np.interp(tg, gg, np.append(self._gusts[0], self._gusts[0, 0]))
-            gv = np.interp(tg, gg, np.append(self._gusts[1], self._gusts[1, 0]))
+            gu, gv = dist.periodic_interp(self._gust_table, dist.GUST_DT_S, t)
             d = self._wind_dir
             X[:, 0] += (self._wind_U + gu) * d[0] - gv * d[1]
             X[:, 1] += (self._wind_U + gu) * d[1] + gv * d[0]

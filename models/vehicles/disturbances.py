@@ -496,3 +496,70 @@ def gauss_markov2(n: int, dt: float, sigma: NDArray, tau: float, state: NDArray,
     phi = math.exp(-dt / tau)
     x2, _ = lfilter([1.0 - phi], [1.0, -phi], x1, axis=0, zi=(phi * state[1])[None])
     return x2, np.stack([s1, x2[-1]])
+
+
+def periodic_table(rec: NDArray) -> NDArray:
+    """A periodic record (k, n) with its first sample appended (k, n + 1), for :func:`periodic_interp`."""
+    rec = np.atleast_2d(rec)
+    return np.concatenate([rec, rec[:, :1]], axis=1)
+
+
+def periodic_interp(table: NDArray, dt: float, t: NDArray) -> NDArray:
+    """Linear interpolation of the periodic records ``table`` (k, n + 1) from :func:`periodic_table`, sampled
+    every ``dt``, at the times ``t`` (n,): shape (k, len(t)).  A uniform grid: no search."""
+    n = table.shape[1] - 1
+    u = np.mod(t / dt, n)
+    i = np.minimum(u.astype(np.int64), n - 1)
+    f = u - i
+    return table[:, i] * (1.0 - f) + table[:, i + 1] * f
+
+
+#: the state estimate's errors are drawn on this grid and held between its points (the navigation filter's
+#: output rate, 100 Hz, as a flight controller's estimator publishes it)
+ESTIMATE_DT_S = 0.01
+
+
+class EstimateErrors:
+    """The errors of a state estimate: attitude (first-order Gauss-Markov), position and velocity (second-order,
+    :func:`gauss_markov2`), 3 axes each, and the gyro's white rate noise (density ``rate_noise`` rad/s/sqrt(Hz):
+    a sample of sigma ``rate_noise / sqrt(dt)`` per point, the same low-frequency PSD), drawn on the grid
+    :data:`ESTIMATE_DT_S` from one generator each and held (zero-order) between its points; extended as time
+    goes on, so that the values do not depend on how a run is split into chunks."""
+
+    KEYS = ("attitude", "position", "velocity", "rate")
+
+    def __init__(self, spec: dict[str, tuple[NDArray, float]], rate_noise: float,
+                 rngs: dict[str, np.random.Generator]):
+        self.spec = {k: (np.asarray(s, dtype=float), float(tau)) for k, (s, tau) in spec.items()}
+        self.rate_sigma = float(rate_noise) / math.sqrt(ESTIMATE_DT_S)
+        self.rngs = rngs
+        self.state = {k: np.zeros(3) if k == "attitude" else np.zeros((2, 3)) for k in self.spec}
+        self.k0: int | None = None                         # grid index of buf[0] (the first time asked)
+        self.buf = np.zeros((0, 12))
+
+    def _extend(self, k_end: int) -> None:
+        n = k_end - (self.k0 + len(self.buf) - 1)
+        if n <= 0:
+            return
+        new = np.zeros((n, 12))
+        for j, (k, (sig, tau)) in enumerate(self.spec.items()):
+            if not sig.any():
+                continue
+            gm = gauss_markov if k == "attitude" else gauss_markov2
+            new[:, 3 * j:3 * j + 3], self.state[k] = gm(n, ESTIMATE_DT_S, sig, tau, self.state[k], self.rngs[k])
+        if self.rate_sigma > 0.0:
+            new[:, 9:12] = self.rate_sigma * self.rngs["rate"].standard_normal((n, 3))
+        self.buf = np.concatenate([self.buf, new])
+
+    def values(self, t: NDArray) -> NDArray:
+        """The errors at the times ``t`` (n,) (increasing, never before an earlier call's first time), (n, 12):
+        attitude (rad, body rotation vector), position (m), velocity (m/s), rate noise (rad/s)."""
+        u = np.floor(t / ESTIMATE_DT_S + 1e-9).astype(np.int64)
+        if self.k0 is None:
+            self.k0 = int(u[0]) - 1
+        drop = min(int(u[0]) - self.k0, len(self.buf))
+        if drop > 0:                                       # forget what is behind
+            self.buf = self.buf[drop:]
+            self.k0 += drop
+        self._extend(int(u[-1]) + 1)
+        return self.buf[u - self.k0]

@@ -93,12 +93,14 @@ WN_ATT, WN_YAW, ZETA_ATT = 12.0, 4.0, 0.8
  Q_IX, Q_IY, Q_IZ, Q_DIST) = range(38)
 Q_SIZE = 40
 #: the disturbance block (``disturbances`` != none) starts at P[int(P[Q_DIST])] (0: none): per rotor (4 each)
-#: position body xyz (12), spin sign, thrust coefficient, lagged thrust, shaft phase, blade-pass phase offset,
+#: position body xyz (12), spin sign, 1 / (C_T rho D^4 n_hover^2), lagged thrust, cos of the shaft angle, cos of the
+#: blade-pass phase offset,
 #: arm-mode state q, qdot and its exact discrete transition (phi 4, gamma 2) and stiffness, damping; then
-#: the imbalance and ripple forces at hover, the hover rev/s, the motor lag and dt
+#: the imbalance and ripple forces at hover, the hover rev/s, the motor lag, dt, the offsets' sines, the shaft
+#: angles' sines
 QD_POS, QD_SPIN, QD_CT, QD_TF, QD_PH, QD_BP, QD_Q, QD_QD, QD_PHI, QD_GAM, QD_K, QD_C = (
     0, 12, 16, 20, 24, 28, 32, 36, 40, 56, 64, 68)
-QD_FIMB, QD_FBP, QD_NH, QD_TAU, QD_DT, QD_SIZE = 72, 73, 74, 75, 76, 77
+QD_FIMB, QD_FBP, QD_NH, QD_TAU, QD_DT, QD_BPS, QD_PS, QD_SIZE = 72, 73, 74, 75, 76, 77, 81, 85
 #: per-step inputs with disturbances: wind (3), attitude error (3, body rotation vector), rate noise (3),
 #: position error (3), velocity error (3), thrust noise per rotor (4)
 X_ATT, X_RATE, X_POS, X_VEL, X_THR, X_COLS = 3, 6, 9, 12, 15, 19
@@ -211,22 +213,29 @@ def _rotor_lines(P, D, ctrl, x, xfrc, r00, r01, r02, r10, r11, r12, r20, r21, r2
     thrust, the imbalance force rotating at the shaft rate in the rotor plane, the blade-pass thrust ripple
     and the turbulent thrust through the arm's bending mode to the hub (force and torque on the frame)."""
     dt, tau = P[D + QD_DT], P[D + QD_TAU]
-    rho_d4 = 1.225 * 0.254 ** 4                          # disturbances.AIR_DENSITY_KGPM3, PROP_D_M
-    nh = P[D + QD_NH]
+    w0 = 2.0 * math.pi * P[D + QD_NH] * dt               # shaft phase step at the hover speed, rad
     Fx = Fy = Fz = Mx = My = Mz = 0.0
     for i in range(4):
         tf = P[D + QD_TF + i] + dt / tau * (ctrl[i] - P[D + QD_TF + i])   # the motor's lag (as the actuator)
         P[D + QD_TF + i] = tf
-        n = math.sqrt(max(tf, 0.0) / (P[D + QD_CT + i] * rho_d4))        # rev/s
-        ph = P[D + QD_PH + i] + 2.0 * math.pi * n * dt
-        if ph > 2.0 * math.pi:
-            ph -= 2.0 * math.pi
-        P[D + QD_PH + i] = ph
-        sc = (n / nh) ** 2
+        # (n / n_hover)^2 = T / (C_T,i rho D^4 n_hover^2): QD_CT holds 1 / (C_T,i rho D^4 n_hover^2)
+        sc = max(tf, 0.0) * P[D + QD_CT + i]
+        d = w0 * math.sqrt(sc)                              # this step's phase advance, 2 pi n dt
+        # the shaft angle's cos and sin rotated by d (Taylor to d^7: 3e-7 rad per step at d = 0.6), renormalised
+        d2 = d * d
+        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+        sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
+        c0, s0 = P[D + QD_PH + i], P[D + QD_PS + i]
+        c, s = c0 * cd - s0 * sd, s0 * cd + c0 * sd
+        g = 1.5 - 0.5 * (c * c + s * s)
+        c, s = c * g, s * g
+        P[D + QD_PH + i], P[D + QD_PS + i] = c, s
         fi = P[D + QD_FIMB] * sc
         sp = P[D + QD_SPIN + i]
-        fxi, fyi = fi * math.cos(ph), sp * fi * math.sin(ph)                # rotating in the rotor plane
-        exc = P[D + QD_FBP] * sc * math.sin(2.0 * ph + P[D + QD_BP + i]) + x[X_THR + i]
+        fxi, fyi = fi * c, sp * fi * s                                      # rotating in the rotor plane
+        # blade pass: sin(2 ph + beta) = sin 2ph cos beta + cos 2ph sin beta (beta's cos and sin stored)
+        exc = P[D + QD_FBP] * sc * (2.0 * s * c * P[D + QD_BP + i] + (c * c - s * s) * P[D + QD_BPS + i]) \
+            + x[X_THR + i]
         # the arm's bending mode (exact zero-order-hold transition), the hub feels k q + c qdot
         j = D + QD_PHI + 4 * i
         q, qd = P[D + QD_Q + i], P[D + QD_QD + i]
@@ -428,11 +437,14 @@ class Quadrotor(MujocoVehicle):
         #: each motor's thrust coefficient (the spread between motors) and its arm mode (Hz)
         self.rotor_ct = dist.PROP_CT * (1.0 + float(fig["motor_spread"]) * r.standard_normal(4))
         self.arm_mode_hz = float(fig["arm_mode_hz"]) * (1.0 + 0.03 * r.standard_normal(4))
-        Bk[QD_CT:QD_CT + 4] = self.rotor_ct
         hover = self.mass_kg * g / 4.0
+        nh = float(dist.rotor_rev_s(hover))
+        Bk[QD_CT:QD_CT + 4] = 1.0 / (self.rotor_ct * dist.AIR_DENSITY_KGPM3 * dist.PROP_D_M ** 4 * nh * nh)
         Bk[QD_TF:QD_TF + 4] = hover
-        Bk[QD_PH:QD_PH + 4] = r.uniform(0.0, 2.0 * math.pi, 4)
-        Bk[QD_BP:QD_BP + 4] = r.uniform(0.0, 2.0 * math.pi, 4)
+        ph = r.uniform(0.0, 2.0 * math.pi, 4)
+        Bk[QD_PH:QD_PH + 4], Bk[QD_PS:QD_PS + 4] = np.cos(ph), np.sin(ph)
+        beta = r.uniform(0.0, 2.0 * math.pi, 4)                 # the blade-pass phase offsets
+        Bk[QD_BP:QD_BP + 4], Bk[QD_BPS:QD_BPS + 4] = np.cos(beta), np.sin(beta)
         ma, zeta = dist.ARM_MODAL_MASS_KG, float(fig["arm_mode_damping"])
         for i, f in enumerate(self.arm_mode_hz):
             w = 2.0 * math.pi * f
@@ -443,22 +455,23 @@ class Quadrotor(MujocoVehicle):
             Bk[QD_K + i], Bk[QD_C + i] = ma * w * w, 2.0 * zeta * ma * w
             Bk[QD_Q + i] = 0.0
         Bk[QD_FIMB], Bk[QD_FBP] = fig["rotor_imbalance_n"], fig["blade_pass_ripple_n"]
-        Bk[QD_NH] = float(dist.rotor_rev_s(hover))
+        Bk[QD_NH] = nh
         Bk[QD_TAU] = float(m.actuator("rotor0").dynprm[0])
         Bk[QD_DT] = dt
         self._P[Q_DIST] = len(self._P)
         self._P = np.concatenate([self._P, Bk])
         # the noisy estimate: Gauss-Markov attitude, position and velocity errors, white rate noise
-        self._est_rng = {k: dist.named_rng(rng, f"vehicle.estimate.{k}") for k in ("attitude", "rate", "position",
-                                                                                    "velocity")}
         tilt, head = math.radians(float(fig["estimate_tilt_sigma_deg"])), math.radians(
             float(fig["estimate_heading_sigma_deg"]))
         ps, vs = float(fig["estimate_position_sigma_m"]), float(fig["estimate_velocity_sigma_mps"])
-        self._est = {"attitude": (np.array([tilt, tilt, head]), float(fig["estimate_attitude_time_s"])),
-                     "position": (np.array([ps, ps, 0.5 * ps]), float(fig["estimate_position_time_s"])),
-                     "velocity": (np.array([vs, vs, 0.5 * vs]), float(fig["estimate_velocity_time_s"]))}
-        self._est_state = {k: np.zeros(3) if k == "attitude" else np.zeros((2, 3)) for k in self._est}
-        self._rate_sigma = math.radians(float(fig["estimate_rate_noise_dps_rthz"])) * math.sqrt(self.physics_hz)
+        spec = {"attitude": (np.array([tilt, tilt, head]), float(fig["estimate_attitude_time_s"])),
+                "position": (np.array([ps, ps, 0.5 * ps]), float(fig["estimate_position_time_s"])),
+                "velocity": (np.array([vs, vs, 0.5 * vs]), float(fig["estimate_velocity_time_s"]))}
+        #: the state estimate's errors (:class:`~.disturbances.EstimateErrors`): attitude, position, velocity, rate
+        rate = math.radians(float(fig["estimate_rate_noise_dps_rthz"]))
+        self.estimate_errors = dist.EstimateErrors(spec, rate, {k: dist.named_rng(rng, f"vehicle.estimate.{k}")
+                                                                for k in dist.EstimateErrors.KEYS})
+        self._any_estimate = rate > 0 or any(v[0].any() for v in spec.values())
         hi = min(dist.THRUST_NOISE_BAND_HZ[1], 0.4 * self.physics_hz)
         r_t = dist.named_rng(rng, "vehicle.thrust_noise")
         self._thrust_noise = np.stack([dist.band_noise(dist.FLOOR_SAMPLES, dt, dist.THRUST_NOISE_BAND_HZ[0], hi,
@@ -477,25 +490,22 @@ class Quadrotor(MujocoVehicle):
             fn = dist.kaimal_psd if fig["gust_spectrum"] == "kaimal" else dist.von_karman_psd
             s_u = float(fig["turbulence_intensity"]) * U
             self._gusts[2] = dist.synthesise(fn(f, 0.5 * s_u, 0.66 * 0.7 * z, U), f[1] - f[0], dist.GUST_SAMPLES, r_w)
+        self._gust_table = dist.periodic_table(self._gusts)
 
     def _disturbance_inputs(self, k0: int, n: int, X: NDArray) -> None:
         t = (k0 + np.arange(n)) * self.physics_dt
         if self._wind_U > 0.0:
-            tg = np.mod(t, dist.GUST_SAMPLES * dist.GUST_DT_S)
-            gg = np.arange(dist.GUST_SAMPLES + 1) * dist.GUST_DT_S
-            gu, gv, gw = (np.interp(tg, gg, np.append(c, c[0])) for c in self._gusts)
+            gu, gv, gw = dist.periodic_interp(self._gust_table, dist.GUST_DT_S, t)
             d = self._wind_dir
             X[:, 0] += (self._wind_U + gu) * d[0] - gv * d[1]
             X[:, 1] += (self._wind_U + gu) * d[1] + gv * d[0]
             X[:, 2] += gw
-        for k, col in (("attitude", X_ATT), ("position", X_POS), ("velocity", X_VEL)):
-            sig, tau = self._est[k]
-            if sig.any():
-                gm = dist.gauss_markov if k == "attitude" else dist.gauss_markov2
-                X[:, col:col + 3], self._est_state[k] = gm(n, self.physics_dt, sig, tau, self._est_state[k],
-                                                           self._est_rng[k])
-        if self._rate_sigma > 0.0:
-            X[:, X_RATE:X_RATE + 3] = self._rate_sigma * self._est_rng["rate"].standard_normal((n, 3))
+        if self._any_estimate:
+            # attitude, position, velocity, rate: the kernel's columns X_ATT, X_RATE, X_POS, X_VEL
+            E = self.estimate_errors.values(t)
+            X[:, X_ATT:X_ATT + 3] = E[:, 0:3]
+            X[:, X_POS:X_VEL + 3] = E[:, 3:9]
+            X[:, X_RATE:X_RATE + 3] = E[:, 9:12]
         idx = np.mod(k0 + np.arange(n), dist.FLOOR_SAMPLES)
         X[:, X_THR:X_THR + 4] = self._thrust_noise[:, idx].T
 

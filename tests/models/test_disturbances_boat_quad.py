@@ -36,14 +36,12 @@ def crossings_period(t, x):
     return float(np.diff(tc).mean())
 
 
-@pytest.mark.xfail(strict=True, reason="measured 4.77 s against 5.26 s with the launch's 20 % horizontal added mass "
-                   "(4.80 s without it): the free joint's surge armature does not seem to act; left for the boat "
-                   "owner (issue 16)")
 def test_mooring_surge_period_is_sqrt_of_mass_with_added_mass_over_line_stiffness():
     """Bow and stern lines along the hull axis (angle 0, at the CoM height), both taut: surge stiffness 2 k;
-    T = 2 pi sqrt(m (1 + a_h) / (2 k)) (the horizontal added mass as the free joint's armature)."""
+    T = 2 pi sqrt(m (1 + a_h) / (2 k)) (the horizontal added mass as the free joint's armature).  Engine off:
+    the helmsman's speed PI would add its own stiffness (its integral of the speed)."""
     k = 3000.0
-    b = Boat(hold(60), moored=True, settle_s=0.0, disturbance={
+    b = Boat(hold(60), engine=False, moored=True, settle_s=0.0, disturbance={
         "line_angle_deg": 0.0, "line_height_m": 0.0, "line_stiffness_npm": k, "line_damping_nspm": 0.0,
         "fender_stiffness_npm": 0.0, "fender_damping_nspm": 0.0})
     s = b.state
@@ -60,7 +58,7 @@ def test_fenders_push_and_never_pull():
     fender that pulled (a two-sided spring) would bring it back; while in contact the sway period is that of
     the two fenders, 2 pi sqrt(m (1 + a_h) / (2 k_f))."""
     kf = 30000.0
-    b = Boat(hold(30), moored=True, settle_s=0.0, disturbance={
+    b = Boat(hold(30), engine=False, moored=True, settle_s=0.0, disturbance={
         "line_stiffness_npm": 0.0, "line_pretension_n": 0.0, "line_damping_nspm": 0.0,
         "fender_stiffness_npm": kf, "fender_damping_nspm": 0.0})
     s = b.state
@@ -97,8 +95,8 @@ def test_wake_packet_has_the_height_and_period_set():
     """One packet of 0.3 m and 3 s on the beam: the input has that height and period, and the boat (heave
     period 1.1 s) heaves with the packet's period and about its height (Froude-Krylov e^(-kT) 0.91, beam
     averaging 0.94, dynamic amplification 1.12: 0.96)."""
-    b = Boat(hold(40), settle_s=0.0)
-    b2 = Boat(hold(40), settle_s=0.0, disturbance={"wake_cycles": 8.0})
+    b = Boat(hold(40), engine=False, settle_s=0.0)
+    b2 = Boat(hold(40), engine=False, settle_s=0.0, disturbance={"wake_cycles": 8.0})
     b2.wakes.set_packets([(2.0, 0.3, 3.0, 270.0)])
     t = np.arange(0, 30.0, 0.001)
     X = b2.wakes.inputs(t)
