@@ -14,6 +14,8 @@ from scipy.linalg import solve_continuous_lyapunov
 from scipy.signal import welch
 
 from alignlab.envs.cli.main import main
+from alignlab.envs.scenario.schema import load_scenario
+from alignlab.models.errors import ConfigError
 from alignlab.models.vehicles import disturbances as dist
 from alignlab.models.vehicles import quadrotor as quad_mod
 from alignlab.models.vehicles.boat import Boat
@@ -118,8 +120,8 @@ def test_rotor_lines_per_motor_at_the_rpm_of_their_thrust():
         "rotor_imbalance_n": 0.3, "blade_pass_ripple_n": 0.2, "motor_spread": 0.03})
     kin = q.step(20000)
     a = np.diff(kin.v_n, axis=0) * 1000.0
-    f, Ph = welch(a[:, 0], fs=1000.0, nperseg=20000)
-    _, Pv = welch(a[:, 2], fs=1000.0, nperseg=20000)
+    f, Ph = welch(a[:, 0], fs=1000.0, nperseg=len(a))
+    _, Pv = welch(a[:, 2], fs=1000.0, nperseg=len(a))
     n = dist.rotor_rev_s(q.mass_kg * 9.80665 / 4.0, q.rotor_ct)
     assert np.ptp(n) > 1.0
     for ni in n:
@@ -188,3 +190,12 @@ def test_typical_moored_boat_and_hover_move_in_every_band(scenario, capsys):
     assert len(rows) >= 30
     low = [(r["axis"], r["band"], round(r["sim"] / r["floor"], 2)) for r in rows if r["sim"] < 2 * r["floor"]]
     assert not low, low
+
+
+def test_bad_disturbance_figures_name_their_key():
+    with pytest.raises(ConfigError, match=r"vehicle\.disturbance\.wake_height_m"):
+        load_scenario("boat-moored-typical", ["vehicle.disturbance.wake_height_m=-1"])
+    with pytest.raises(ConfigError, match=r"vehicle\.disturbance\.motor_spread"):
+        load_scenario("quad-hover-typical", ["vehicle.disturbance.motor_spread=2"])
+    with pytest.raises(ConfigError, match=r"vehicle\.disturbance\.occupant_fidget_nm"):
+        load_scenario("quad-hover-typical", ["vehicle.disturbance.occupant_fidget_nm=1"])
