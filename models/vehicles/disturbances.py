@@ -537,10 +537,15 @@ class EstimateErrors:
         self.k0: int | None = None                         # grid index of buf[0] (the first time asked)
         self.buf = np.zeros((0, 12))
 
+    #: grid points drawn at least at a time (10 s: a few calls per minute instead of one per chunk; the
+    #: values are the same however they are drawn: one sequential stream per generator, filter states carried)
+    BLOCK = 1000
+
     def _extend(self, k_end: int) -> None:
         n = k_end - (self.k0 + len(self.buf) - 1)
         if n <= 0:
             return
+        n = max(n, self.BLOCK)
         new = np.zeros((n, 12))
         for j, (k, (sig, tau)) in enumerate(self.spec.items()):
             if not sig.any():
