@@ -379,8 +379,17 @@ def _boat_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
             if ph > 4.0 * math.pi:
                 ph -= 4.0 * math.pi
             P[E + 10] = ph
-            o = (0.05 * math.sin(0.5 * ph + 0.3) + 0.4 * math.sin(ph + 1.1) + math.sin(2.0 * ph)
-                 + 0.3 * math.sin(3.0 * ph + 2.0) + 0.25 * math.sin(4.0 * ph + 0.6))
+            # orders 0.5, 1, 2, 3, 4 (disturbances.ENGINE_ORDERS, the car's phases 0.3, 1.1, 0, 2.0, 0.6):
+            # sin(k h + a) from the powers of e^(i h), h = ph / 2, with two transcendental calls
+            c1, s1 = math.cos(0.5 * ph), math.sin(0.5 * ph)
+            c2, s2 = c1 * c1 - s1 * s1, 2.0 * c1 * s1
+            c4, s4 = c2 * c2 - s2 * s2, 2.0 * c2 * s2
+            c6, s6 = c4 * c2 - s4 * s2, s4 * c2 + c4 * s2
+            c8, s8 = c4 * c4 - s4 * s4, 2.0 * c4 * s4
+            o = (0.05 * (s1 * 0.955336489125606 + c1 * 0.29552020666133955)
+                 + 0.4 * (s2 * 0.4535961214255773 + c2 * 0.8912073600614354) + s4
+                 + 0.3 * (s6 * -0.4161468365471424 + c6 * 0.9092974268256817)
+                 + 0.25 * (s8 * 0.8253356149096783 + c8 * 0.5646424733950354))
             f2 = P[E + 2] * o
             ex, ey, ez = P[E + 4] * f2, P[E + 5] * f2, P[E + 6] * f2
             mx, my, mz = P[E + 7], P[E + 8], P[E + 9]
