@@ -9,7 +9,9 @@ kernel module is imported), so a stale cache can never hide a changed kernel.
 
 from __future__ import annotations
 
+import ast
 import copy
+import functools
 import os
 import tempfile
 from pathlib import Path
@@ -31,6 +33,31 @@ os.environ.setdefault("ALIGNLAB_CACHE_DIR", tempfile.mkdtemp(prefix="alignlab-ca
 def pytest_sessionstart(session):
     if IN_CI and not SHARED.is_dir():
         raise pytest.UsageError(f"CI=true but {SHARED} is absent: the tests on real data cannot run")
+
+
+@functools.cache
+def _shared_fixtures(path: Path) -> frozenset[str]:
+    """Names of the module- and session-scoped fixtures defined in the test file ``path`` (from its AST)."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.FunctionDef):
+            for dec in node.decorator_list:
+                if isinstance(dec, ast.Call) and any(
+                        kw.arg == "scope" and isinstance(kw.value, ast.Constant) and kw.value.value in ("module", "session")
+                        for kw in dec.keywords):
+                    names.add(node.name)
+    return frozenset(names)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Under xdist (``--dist loadgroup``, pyproject's addopts) the tests that share a module-scoped fixture
+    run on one worker: a fixture is built once per worker, and the 200-member population, the logs of the
+    Foxglove and review tests or the frames' three runs were built twice when their tests were split."""
+    for item in items:
+        shared = _shared_fixtures(Path(item.path)) & set(item.fixturenames)
+        if shared and item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(name=f"{Path(item.path).stem}:{min(shared)}"))
 
 
 @pytest.hookimpl(hookwrapper=True)

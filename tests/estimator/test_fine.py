@@ -90,15 +90,34 @@ _MC: dict = {}
 HONESTY_BAND = {"static-fine": (0.8, 1.25), "gnss-odometer": (0.8, 1.25), "auto": (0.8, 1.25)}
 
 
+#: ``auto`` on the gnss-odometer car uses the GNSS, the odometer and the given heading, as ``gnss-odometer``
+#: does: when its first draws equal that method's bit for bit, the 50 draws are that method's
+SAME_FILTER = {"auto": "gnss-odometer"}
+PROBE_DRAWS = 3
+
+
 def reference_mc(method: str) -> dict:
     if method not in _MC:
         name, ch = REFERENCE[method]
-        _MC[method] = monte_carlo(variant(name, **ch))
+        d = variant(name, **ch)
+        base = SAME_FILTER.get(method)
+        if base is not None:
+            probe = [run_once(d, i)["final"] for i in range(PROBE_DRAWS)]
+            if probe == reference_mc(base)["finals"][:PROBE_DRAWS]:
+                _MC[method] = reference_mc(base)
+                return _MC[method]
+        _MC[method] = monte_carlo(d)
     return _MC[method]
 
 
+def _honesty_params() -> list:
+    """One case per method; a method and the one whose draws it may share run on the same xdist worker."""
+    group = {m: f"honesty-{b}" for m, b in SAME_FILTER.items()} | {b: f"honesty-{b}" for b in SAME_FILTER.values()}
+    return [pytest.param(m, marks=pytest.mark.xdist_group(name=group[m])) if m in group else m for m in REFERENCE]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("method", list(REFERENCE))
+@pytest.mark.parametrize("method", _honesty_params())
 def test_honest_sigmas(method):
     st = reference_mc(method)
     fin = st["finals"]
