@@ -85,9 +85,38 @@ ROAD_DS_M = 0.05                # profile sampling, m
 ROAD_SAMPLES = 1 << 15          # periodic profile of 1638.4 m per wheel track
 
 
-def road_profile(road_class: str, rng: np.random.Generator, n: int = ROAD_SAMPLES, ds: float = ROAD_DS_M) -> NDArray:
-    """Two independent wheel-track height profiles (left, right), shape (2, n), m, sampled every ``ds``
-    (periodic), from the ISO 8608 displacement PSD of ``road_class`` with random phases."""
+#: lateral distance between the left and right wheel tracks (m): the model's track (car.xml)
+ROAD_TRACK_M = 1.55
+#: tyre contact length over which the tread envelops the profile (m): a passenger-car tyre's patch is
+#: 0.12-0.18 m long at its rated load (Zegelaar 1998, ch. 5; Pacejka 2012, sec. 10.1); the "fixed
+#: footprint" model averages the profile over it, a factor sinc(nu L) on the spectrum
+TYRE_CONTACT_M = 0.15
+
+
+def road_coherence(nu_cpm: NDArray, track_m: float = ROAD_TRACK_M) -> NDArray:
+    """Amplitude coherence of the left and right wheel tracks of an isotropic road with the ISO 8608
+    slope (displacement PSD ~ nu^-2) at wavenumbers ``nu_cpm`` (cycles/m), ``track_m`` apart:
+    ``rho = x K1(x)``, ``x = 2 pi nu b`` (Kamash & Robson 1978, J. Sound Vib. 57(1); the squared
+    coherence is ``rho^2``: 1 at long wavelengths, 0.39 at 10 m and 0.003 at 2 m for b = 1.55 m).
+
+    Derivation: the isotropic 2-D spectrum ``S(k) = C |k|^-3`` gives the track PSD
+    ``int S(nu, m) dm = 2 C nu^-2`` and the cross-spectrum at lateral distance b
+    ``int S(nu, m) cos(2 pi m b) dm = 2 C (2 pi b / nu) K1(2 pi nu b)``; their ratio is ``x K1(x)``."""
+    from scipy.special import k1  # only for rough roads (scipy.special costs ~0.2 s to import)
+
+    x = 2.0 * math.pi * np.asarray(nu_cpm, float) * track_m
+    out = np.ones_like(x)
+    pos = x > 0
+    out[pos] = x[pos] * k1(x[pos])
+    return out
+
+
+def road_profile(road_class: str, rng: np.random.Generator, n: int = ROAD_SAMPLES, ds: float = ROAD_DS_M,
+                 track_m: float = ROAD_TRACK_M, contact_m: float = TYRE_CONTACT_M) -> NDArray:
+    """The left and right wheel-track height profiles of an isotropic road, shape (2, n), m, sampled every
+    ``ds`` (periodic), from the ISO 8608 displacement PSD of ``road_class`` with random phases: the right
+    track is ``rho`` times the left one plus ``sqrt(1 - rho^2)`` times an independent track of the same PSD
+    (:func:`road_coherence`, ``track_m`` apart), both as the tyre envelops them (``contact_m``)."""
     G0 = ISO8608_GD_M3[road_class]
     L = n * ds
     k = np.arange(n // 2 + 1)
@@ -95,11 +124,12 @@ def road_profile(road_class: str, rng: np.random.Generator, n: int = ROAD_SAMPLE
     band = (nu >= ISO8608_BAND_CPM[0]) & (nu <= ISO8608_BAND_CPM[1])
     A = np.zeros(len(k))
     A[band] = np.sqrt(2.0 * G0 * (nu[band] / 0.1) ** -2 / L)
-    out = np.empty((2, n))
-    for i in range(2):
-        c = 0.5 * n * A * np.exp(1j * rng.uniform(0.0, 2.0 * math.pi, len(k)))
-        out[i] = np.fft.irfft(c, n=n)
-    return out
+    A *= np.sinc(nu * contact_m)                    # np.sinc(x) = sin(pi x) / (pi x)
+    c_left = 0.5 * n * A * np.exp(1j * rng.uniform(0.0, 2.0 * math.pi, len(k)))
+    c_free = 0.5 * n * A * np.exp(1j * rng.uniform(0.0, 2.0 * math.pi, len(k)))
+    rho = road_coherence(nu, track_m)
+    c_right = rho * c_left + np.sqrt(np.maximum(1.0 - rho * rho, 0.0)) * c_free
+    return np.stack([np.fft.irfft(c_left, n=n), np.fft.irfft(c_right, n=n)])
 
 
 ROAD_P0 = 16                    # the profiles start here in the kernel's parameter vector
