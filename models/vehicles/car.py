@@ -58,7 +58,6 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from alignlab.models.cache import read_floats, write_floats
 from alignlab.models.errors import ConfigError, SimulationError
 from alignlab.models.rotations import dcm_to_quat, euler_to_dcm
 from alignlab.models.vehicles import disturbances as dist
@@ -259,53 +258,24 @@ def _run_car(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, d
 register_forced_loop(_car_forces, _run_car)
 
 
-#: settled cars kept in memory (:func:`_settle_key` -> settled ``mjData`` copy, residual) and on disk
-#: (:mod:`alignlab.models.cache`, the integration state): a car on flat ground settles for up to 9 s of
-#: physics (0.46 s of wall time) before every run; the same model from the same state settles to the same
-#: bits, so a process that builds the same car again (a test suite, the gymnasium environment's resets, a
-#: search, the next ``alignlab run``) takes the settled state instead
+#: settled cars kept in memory (:func:`_settle_key` -> settled ``mjData`` copy, residual): a car on flat
+#: ground settles for up to 9 s of physics (0.46 s of wall time) before every run; the same model from
+#: the same state settles to the same bits, so a process that builds the same car again (a test suite,
+#: the gymnasium environment's resets, a search) copies the settled data instead
 SETTLED_CACHE_SIZE = 16
 SETTLED_STATES: OrderedDict[bytes, tuple[mujoco.MjData, float]] = OrderedDict()
 
 
-#: what a settled car keeps on disk (models.cache): MuJoCo's integration state, everything ``mj_step``
-#: reads (time, qpos, qvel, act, warm start, controls, applied forces, equality flags, mocap)
-SETTLED_STATE_SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
-
-
 def _settle_key(m: mujoco.MjModel, d: mujoco.MjData, settle_s: float) -> bytes:
     """Digest of everything the settling steps depend on: the whole compiled model (options, equality
-    data and all, as ``mj_saveModel`` writes it), the state it starts from, ``settle_s`` and the MuJoCo
-    version."""
+    data and all, as ``mj_saveModel`` writes it), the state it starts from, and ``settle_s``."""
     buf = np.empty(mujoco.mj_sizeModel(m), np.uint8)
     mujoco.mj_saveModel(m, None, buf)
     h = hashlib.blake2b(buf.tobytes(), digest_size=20)
-    h.update(mujoco.__version__.encode())
     for a in (d.qpos, d.qvel, d.act, d.ctrl, d.eq_active, d.qacc_warmstart, d.qfrc_applied, d.xfrc_applied,
               np.array([d.time, float(settle_s)])):
         h.update(np.ascontiguousarray(a).tobytes())
     return h.digest()
-
-
-def _remember_settled(key: bytes, d: mujoco.MjData, resid: float) -> None:
-    SETTLED_STATES[key] = (copy.copy(d), resid)
-    while len(SETTLED_STATES) > SETTLED_CACHE_SIZE:
-        SETTLED_STATES.popitem(last=False)
-
-
-def _settled_name(key: bytes) -> str:
-    return f"settled_car_v1_{key.hex()}.bin"
-
-
-def _read_settled(m: mujoco.MjModel, key: bytes) -> NDArray | None:
-    return read_floats(_settled_name(key), mujoco.mj_stateSize(m, SETTLED_STATE_SPEC) + 1)
-
-
-def _write_settled(m: mujoco.MjModel, d: mujoco.MjData, key: bytes, resid: float) -> None:
-    state = np.empty(mujoco.mj_stateSize(m, SETTLED_STATE_SPEC) + 1)
-    mujoco.mj_getState(m, d, state[:-1], SETTLED_STATE_SPEC)
-    state[-1] = resid
-    write_floats(_settled_name(key), state)
 
 
 class Car(MujocoVehicle):
@@ -474,15 +444,10 @@ class Car(MujocoVehicle):
         block = int(round(self.physics_hz))
         key = _settle_key(m, d, settle_s) if self.road_class == "none" else None
         hit = SETTLED_STATES.get(key) if key is not None else None
-        on_disk = _read_settled(m, key) if key is not None and hit is None else None
         if hit is not None:             # the same model from the same state: copy the settled mjData whole
             mujoco.mj_copyData(d, m, hit[0])
             resid = hit[1]
             SETTLED_STATES.move_to_end(key)
-        elif on_disk is not None:       # settled by another process: its integration state
-            mujoco.mj_setState(m, d, on_disk[:-1], SETTLED_STATE_SPEC)
-            resid = float(on_disk[-1])
-            _remember_settled(key, d, resid)
         else:
             last = np.inf
             for _ in range(max(1, int(settle_s))):
@@ -497,8 +462,9 @@ class Car(MujocoVehicle):
                     break
                 last = resid
             if key is not None:
-                _remember_settled(key, d, resid)
-                _write_settled(m, d, key, resid)
+                SETTLED_STATES[key] = (copy.copy(d), resid)
+                while len(SETTLED_STATES) > SETTLED_CACHE_SIZE:
+                    SETTLED_STATES.popitem(last=False)
         if resid >= self.REST_TOL and not self.engine_idle and not self._disturbed and self.freeze_parked:
             raise SimulationError(f"car: did not come to rest within settle_s = {settle_s:g} s "
                                   f"(max chassis |qvel| {resid:.3g})")

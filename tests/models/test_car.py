@@ -301,13 +301,11 @@ def test_parked_truth_gives_ideal_imu_at_rest(parked):
 
 
 # ------------------------------------------------------------ settling cache
-def test_a_settled_car_from_the_cache_runs_the_same_bits_as_one_settled_afresh(tmp_path, monkeypatch):
-    """The settled state is reused when the same model starts from the same state (models/vehicles/car.py
-    ``SETTLED_STATES`` in memory, the integration state on disk): the drive after it is bit-identical to one
-    from a car settled with both caches empty, and a car on another slope (another model) does not take it."""
+def test_a_settled_car_from_the_cache_runs_the_same_bits_as_one_settled_afresh():
+    """The settled mjData is reused when the same model starts from the same state (models/vehicles/car.py
+    ``SETTLED_STATES``): the drive after it is bit-identical to one from a car settled with the cache empty, and a
+    car on another slope (another model) does not take the cached state."""
     import alignlab.models.vehicles.car as car_module
-
-    monkeypatch.setenv("ALIGNLAB_CACHE_DIR", str(tmp_path))
 
     def drive(**kw):
         car = Car(_plan({"hold_s": 0.5}, {"accelerate": {"to_speed_mps": 3, "over_s": 1}}), **kw)
@@ -320,11 +318,6 @@ def test_a_settled_car_from_the_cache_runs_the_same_bits_as_one_settled_afresh(t
     cached = drive(slope_roll_deg=2.0)
     assert len(car_module.SETTLED_STATES) == 1
     np.testing.assert_array_equal(cached, fresh)
-    assert len(list(tmp_path.glob("settled_car_*.bin"))) == 1
-    car_module.SETTLED_STATES.clear()                       # another process: the state from the disk ...
-    with monkeypatch.context() as mp:                       # ... and no settling step taken
-        mp.setattr(car_module.mujoco, "mj_step", lambda *a, **k: pytest.fail("settled again"))
-        np.testing.assert_array_equal(drive(slope_roll_deg=2.0), fresh)
     other = drive(slope_roll_deg=-2.0)
     assert len(car_module.SETTLED_STATES) == 2
     assert np.abs(other - fresh).max() > 1e-3               # the other slope rolls the car the other way
