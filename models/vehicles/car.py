@@ -48,10 +48,7 @@ never frozen, and with the engine running its orders replace the idle tone above
 
 from __future__ import annotations
 
-import copy
-import hashlib
 import math
-from collections import OrderedDict
 
 import mujoco
 import numba
@@ -257,27 +254,6 @@ def _run_car(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, d
 
 register_forced_loop(_car_forces, _run_car)
 
-
-#: settled cars kept in memory (:func:`_settle_key` -> settled ``mjData`` copy, residual): a car on flat
-#: ground settles for up to 9 s of physics (0.46 s of wall time) before every run; the same model from
-#: the same state settles to the same bits, so a process that builds the same car again (a test suite,
-#: the gymnasium environment's resets, a search) copies the settled data instead
-SETTLED_CACHE_SIZE = 16
-SETTLED_STATES: OrderedDict[bytes, tuple[mujoco.MjData, float]] = OrderedDict()
-
-
-def _settle_key(m: mujoco.MjModel, d: mujoco.MjData, settle_s: float) -> bytes:
-    """Digest of everything the settling steps depend on: the whole compiled model (options, equality
-    data and all, as ``mj_saveModel`` writes it), the state it starts from, and ``settle_s``."""
-    buf = np.empty(mujoco.mj_sizeModel(m), np.uint8)
-    mujoco.mj_saveModel(m, None, buf)
-    h = hashlib.blake2b(buf.tobytes(), digest_size=20)
-    for a in (d.qpos, d.qvel, d.act, d.ctrl, d.eq_active, d.qacc_warmstart, d.qfrc_applied, d.xfrc_applied,
-              np.array([d.time, float(settle_s)])):
-        h.update(np.ascontiguousarray(a).tobytes())
-    return h.digest()
-
-
 class Car(MujocoVehicle):
     """A car on a (possibly sloped) floor executing a manoeuvre plan.
 
@@ -442,29 +418,18 @@ class Car(MujocoVehicle):
         d.eq_active[:] = self._u[m.nu:] != 0
         mujoco.mj_forward(m, d)
         block = int(round(self.physics_hz))
-        key = _settle_key(m, d, settle_s) if self.road_class == "none" else None
-        hit = SETTLED_STATES.get(key) if key is not None else None
-        if hit is not None:             # the same model from the same state: copy the settled mjData whole
-            mujoco.mj_copyData(d, m, hit[0])
-            resid = hit[1]
-            SETTLED_STATES.move_to_end(key)
-        else:
-            last = np.inf
-            for _ in range(max(1, int(settle_s))):
-                if self.road_class == "none":
-                    mujoco.mj_step(m, d, nstep=block)
-                else:                   # the road forces under the parked wheels act while settling
-                    self._run(np.zeros((block, self._nctrl)), np.empty((block, self._nstate)), 0, fn=_road_forces)
-                self._check_warnings()
-                resid = float(np.abs(d.qvel[:6]).max())
-                # at rest: the suspension has decayed to the solver floor (~1e-10 on a slope)
-                if resid < 1e-11 or (resid < self.REST_TOL and resid > 0.5 * last):
-                    break
-                last = resid
-            if key is not None:
-                SETTLED_STATES[key] = (copy.copy(d), resid)
-                while len(SETTLED_STATES) > SETTLED_CACHE_SIZE:
-                    SETTLED_STATES.popitem(last=False)
+        last = np.inf
+        for _ in range(max(1, int(settle_s))):
+            if self.road_class == "none":
+                mujoco.mj_step(m, d, nstep=block)
+            else:                       # the road forces under the parked wheels act while settling
+                self._run(np.zeros((block, self._nctrl)), np.empty((block, self._nstate)), 0, fn=_road_forces)
+            self._check_warnings()
+            resid = float(np.abs(d.qvel[:6]).max())
+            # at rest: the suspension has decayed to the solver floor (~1e-10 on a slope)
+            if resid < 1e-11 or (resid < self.REST_TOL and resid > 0.5 * last):
+                break
+            last = resid
         if resid >= self.REST_TOL and not self.engine_idle and not self._disturbed and self.freeze_parked:
             raise SimulationError(f"car: did not come to rest within settle_s = {settle_s:g} s "
                                   f"(max chassis |qvel| {resid:.3g})")

@@ -298,26 +298,3 @@ def test_parked_truth_gives_ideal_imu_at_rest(parked):
     f_expected = C_bn @ np.array([0.0, 0.0, float(earth.normal_gravity(lat, h))])
     assert np.abs(chunk.dtheta_b / DT - w_expected).max() < 1e-9
     assert np.abs(chunk.dv_b / DT - f_expected).max() < 1e-6
-
-
-# ------------------------------------------------------------ settling cache
-def test_a_settled_car_from_the_cache_runs_the_same_bits_as_one_settled_afresh():
-    """The settled mjData is reused when the same model starts from the same state (models/vehicles/car.py
-    ``SETTLED_STATES``): the drive after it is bit-identical to one from a car settled with the cache empty, and a
-    car on another slope (another model) does not take the cached state."""
-    import alignlab.models.vehicles.car as car_module
-
-    def drive(**kw):
-        car = Car(_plan({"hold_s": 0.5}, {"accelerate": {"to_speed_mps": 3, "over_s": 1}}), **kw)
-        d = _run(car, 3)
-        return np.concatenate([d["pos_w"].ravel(), d["C_nb"].ravel(), d["v_n"].ravel(), d["w_rl"]])
-
-    car_module.SETTLED_STATES.clear()
-    fresh = drive(slope_roll_deg=2.0)
-    assert len(car_module.SETTLED_STATES) == 1
-    cached = drive(slope_roll_deg=2.0)
-    assert len(car_module.SETTLED_STATES) == 1
-    np.testing.assert_array_equal(cached, fresh)
-    other = drive(slope_roll_deg=-2.0)
-    assert len(car_module.SETTLED_STATES) == 2
-    assert np.abs(other - fresh).max() > 1e-3               # the other slope rolls the car the other way
