@@ -29,7 +29,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from alignlab.models import _truth_kernel, earth
+from alignlab.models import _truth_kernel, earth, jit
+
+#: estimated cost of the numpy version of the truth kernel per physics step, s, moving and at rest
+#: (measured ~5 and ~1 us on the 2-core machine, quiet): :func:`alignlab.models.jit.fallback`
+NUMPY_STEP_S, NUMPY_REST_STEP_S = 8e-6, 1.5e-6
 
 
 @dataclass(frozen=True)
@@ -151,8 +155,12 @@ class TruthIntegrator:
         n = len(t)
         lat, lon, h = np.empty(n), np.empty(n), np.empty(n)
         dtheta_b, dv_b = np.empty((n, 3)), np.empty((n, 3))
-        _truth_kernel.integrate(t, v, C, self._t, self._lat, self._lon, self._h, self._v, self._C,
-                                lat, lon, h, dtheta_b, dv_b)
+        # the numba kernel, or its bit-identical numpy version while a short run need not load numba
+        moving = bool(v.any() or self._v.any())
+        integrate = _truth_kernel.integrate
+        if jit.fallback(n * (NUMPY_STEP_S if moving else NUMPY_REST_STEP_S)):
+            integrate = _truth_kernel.integrate_numpy
+        integrate(t, v, C, self._t, self._lat, self._lon, self._h, self._v, self._C, lat, lon, h, dtheta_b, dv_b)
         self._t = float(t[-1])
         self._lat, self._lon, self._h = float(lat[-1]), float(lon[-1]), float(h[-1])
         self._v = v[-1].copy()

@@ -24,7 +24,7 @@ MACHINE_SKIPS = ("no EGL", "a Ray session is already running")
 
 # one fresh numba cache per session; xdist workers inherit it from the controller's environment
 os.environ.setdefault("NUMBA_CACHE_DIR", tempfile.mkdtemp(prefix="alignlab-numba-"))
-# and one fresh alignlab fit cache (models.sensors.imu_noise.cache_dir: the flicker NNLS weights)
+# and one fresh alignlab cache (models.cache.cache_dir: the flicker NNLS weights, the settled car states)
 os.environ.setdefault("ALIGNLAB_CACHE_DIR", tempfile.mkdtemp(prefix="alignlab-cache-"))
 
 

@@ -25,7 +25,7 @@ PACKAGE_RANK = {"alignlab.models": 0, "alignlab.estimator": 1, "alignlab.envs": 
 #: layers inside envs (the package itself and compatibility shims at its top rank with the layer they re-export)
 ENVS_RANK = {"scenario": 0, "run": 1, "records": 2, "replay": 2, "gym": 2, "tools": 2, "gym_env": 2, "cli": 3}
 ESTIMATOR_MAY_USE = {"alignlab.models.earth", "alignlab.models.rotations", "alignlab.models.units",
-                     "alignlab.models.errors", "alignlab.models.config"}
+                     "alignlab.models.errors", "alignlab.models.config", "alignlab.models.jit"}
 
 
 def package_modules(root: Path = ROOT) -> dict[str, Path]:

@@ -92,6 +92,18 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: {message}\n")
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: the installed version, looked up only when asked (importlib.metadata reads the
+    distribution's metadata: ~20-40 ms of every command's start-up otherwise, ``python -X importtime``)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        sys.stdout.write(f"alignlab {package_version()}\n")   # on stdout, as argparse's version action
+        parser.exit()
+
+
 def load_entry_point(entry_point: str):
     """The function named by ``"package.module:function"`` (its module imported now)."""
     module, _, name = entry_point.partition(":")
@@ -106,8 +118,7 @@ def build_parser(command: str | None = None, every: bool = False) -> argparse.Ar
     "invalid choice" error are those of the full parser.
     """
     p = _Parser(prog="alignlab", description="A testbed for inertial navigation alignment.")
-    p.add_argument("--version", action="version", version=f"alignlab {package_version()}",
-                   help="print the version of alignlab and exit")
+    p.add_argument("--version", action=_VersionAction, help="print the version of alignlab and exit")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, cmd in COMMANDS.items():
         sp = sub.add_parser(name, help=cmd.help)

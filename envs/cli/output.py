@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -72,16 +73,45 @@ def output_file(path: str | Path, flag: str) -> Path:
     return p
 
 
-def progress_bar(total: float, unit: str, desc: str):
-    """A tqdm bar on stderr: live on a terminal; in a log file an update every 15 s at most."""
-    # tqdm is imported here: it costs about 45 ms of start-up (python -X importtime), which the
-    # commands without a bar (budget, recommend, review, --help) do not need
-    from tqdm import tqdm
+#: a bar appears after this many seconds (tqdm's ``delay``): a short command shows none
+BAR_DELAY_S = 3.0
 
+
+class _DelayedBar:
+    """A tqdm bar made only once :data:`BAR_DELAY_S` have passed: before that tqdm would show nothing
+    (its ``delay``), so a short command does not import tqdm at all (~20-45 ms of start-up,
+    ``python -X importtime``).  ``update`` and ``close`` as tqdm's."""
+
+    def __init__(self, **kwargs):
+        self.kwargs = kwargs
+        self.t0 = time.time()
+        self.n = 0.0
+        self.bar = None
+
+    def update(self, n: float = 1) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+            return
+        self.n += n
+        if time.time() - self.t0 >= BAR_DELAY_S:
+            from tqdm import tqdm  # here, not at module level: see the class docstring
+
+            self.bar = tqdm(initial=self.n, **self.kwargs)
+            self.bar.start_t = self.t0          # elapsed and rate from the start of the job
+            self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def progress_bar(total: float, unit: str, desc: str) -> _DelayedBar:
+    """A tqdm bar on stderr, shown after :data:`BAR_DELAY_S`: live on a terminal; in a log file an update
+    every 15 s at most."""
     tty = sys.stderr.isatty()
-    return tqdm(total=total, unit=unit, desc=desc, file=sys.stderr, delay=3.0, mininterval=1.0 if tty else 15.0,
-                leave=not tty, dynamic_ncols=tty, ascii=not tty,
-                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} {unit} [{elapsed}<{remaining}]")
+    return _DelayedBar(total=total, unit=unit, desc=desc, file=sys.stderr, mininterval=1.0 if tty else 15.0,
+                       leave=not tty, dynamic_ncols=tty, ascii=not tty,
+                       bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} {unit} [{elapsed}<{remaining}]")
 
 
 def run_with_progress(sc: Any, job: Callable[[Callable[[float], None]], T], desc: str | None = None) -> T:

@@ -23,8 +23,6 @@ as it is and left running.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import multiprocessing as mp
 import os
 import socket
 import threading
@@ -260,6 +258,10 @@ def run_monte_carlo(sc: Scenario, runs: int, jobs: int = 1,
             if progress:
                 progress(1)
     else:
+        # here, not at module level: ~10-20 ms of the start-up of every single run (python -X importtime)
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
         if "fork" in mp.get_all_start_methods():
             # forked workers start at once with this process's modules and compiled kernels; without
             # vary_disturbances the truth is simulated once here and shared (copy-on-write)

@@ -96,7 +96,6 @@ from typing import NamedTuple
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 from scipy.stats import chi2
@@ -104,6 +103,7 @@ from scipy.stats import chi2
 from alignlab.estimator.nav.kernels import normal_gravity_s, radii_s
 from alignlab.estimator.nav.strapdown import NavState, Strapdown
 from alignlab.models.earth import OMEGA_IE
+from alignlab.models.jit import njit
 from alignlab.models.rotations import dcm_to_euler
 
 #: sigma of the simulator's Gauss-Markov in-run bias per unit of datasheet bias instability

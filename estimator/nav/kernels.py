@@ -12,9 +12,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from alignlab.models.earth import A_M, E2, GAMMA_E, K_SOMIGLIANA, M_RATIO, OMEGA_IE, F
+from alignlab.models.jit import njit
 
 
 @njit(cache=True, fastmath=False)

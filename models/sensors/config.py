@@ -99,7 +99,7 @@ class _Timed(_Section):
     """Base of the sections with a latency and outage windows."""
 
     latency_s: float = Field(0.0, ge=0.0, le=10.0)
-    outages_s: list[Window] = Field(default_factory=list)
+    outages_s: list[Window] = Field(default_factory=lambda: [])  # not `list`: pydantic reads the signature of a builtin from its text (~5-10 ms each)
 
     @field_validator("outages_s")
     @classmethod
@@ -219,7 +219,7 @@ class MagnetometerConfig(_Section):
     hard_iron_nt: Vec3b = (0.0, 0.0, 0.0)
     soft_iron: tuple[Vec3b, Vec3b, Vec3b] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
     engine_field_nt: Vec3b = (0.0, 0.0, 0.0)
-    anomalies: list[AnomalyConfig] = Field(default_factory=list)
+    anomalies: list[AnomalyConfig] = Field(default_factory=lambda: [])  # not `list`: pydantic reads the signature of a builtin from its text (~5-10 ms each)
     model_declination_error_deg: float = Field(0.0, ge=-180.0, le=180.0)
     declination_error_sigma_deg: float | None = Field(None, ge=0.0, le=30.0)
     error_sigma_nt: float | None = Field(None, ge=0.0)

@@ -35,12 +35,11 @@ from __future__ import annotations
 
 import functools
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from alignlab.models.cache import load_floats, store_floats
 from alignlab.models.sensors.ar1 import ar1_filter
 
 #: sqrt(2 ln 2 / pi): Allan floor of flicker bias noise per unit of bias instability (IEEE Std 952)
@@ -75,36 +74,18 @@ def gm_avar_unit(tau: NDArray, tau_c: float) -> NDArray:
     return (2.0 / x) * (1.0 - (3.0 - 4.0 * np.exp(-x) + np.exp(-2.0 * x)) / (2.0 * x))
 
 
-def cache_dir() -> Path:
-    """Where alignlab keeps fits it can reuse between processes: ``ALIGNLAB_CACHE_DIR``, else
-    ``$XDG_CACHE_HOME/alignlab`` (``~/.cache/alignlab``)."""
-    env = os.environ.get("ALIGNLAB_CACHE_DIR")
-    if env:
-        return Path(env)
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "alignlab"
-
-
 def _nnls_weights(A: NDArray, n_fit: int, key: str) -> NDArray:
     """``scipy.optimize.nnls(A, ones)`` weights, kept on disk under ``key`` (the exact float64 bytes):
     importing scipy.optimize costs ~1-4 s of start-up, the fit is the same for the same band.
     A cache entry that cannot be read or written is simply recomputed."""
-    path = cache_dir() / f"flicker_nnls_v1_{key}_{A.shape[1]}.bin"
-    try:
-        w = np.frombuffer(path.read_bytes(), dtype="<f8")
-        if w.shape == (A.shape[1],):
-            return w.copy()
-    except OSError:
-        pass
+    name = f"flicker_nnls_v1_{key}_{A.shape[1]}.bin"
+    w = load_floats(name, A.shape[1])
+    if w is not None:
+        return w
     from scipy.optimize import nnls
 
     w, _ = nnls(A, np.ones(n_fit))
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_bytes(np.ascontiguousarray(w, dtype="<f8").tobytes())
-        os.replace(tmp, path)
-    except OSError:
-        pass
+    store_floats(name, w)
     return w
 
 

@@ -75,13 +75,12 @@ import os
 from importlib import resources
 from typing import ClassVar
 
-import llvmlite.binding as llvm_binding
 import mujoco
-import numba
 import numpy as np
-from numba.core import types as numba_types
 from numpy.typing import NDArray
 
+from alignlab.models import jit
+from alignlab.models.cache import digest, load_floats, store_floats
 from alignlab.models.errors import ConfigError, PhysicsGuardError, SimulationError
 from alignlab.models.rotations import quat_to_dcm
 from alignlab.models.truth import Kinematics
@@ -92,16 +91,26 @@ from alignlab.models.vehicles.options import check_number
 
 _WARNINGS = [str(k)[len("mjWARN_"):] for k in mujoco.mjtWarning.__members__ if k != "mjNWARNING"]
 
-# MuJoCo's C ``mj_step(const mjModel*, mjData*)`` called by symbol from the compiled loops (the
-# addresses passed as 64-bit integers: the same C calling convention as pointers).  A symbol, not a
-# ctypes function pointer (an address baked into the code), so that the loops are cached on disk
-# (``cache=True``) and a warm process does not recompile them (~2 s each).
-llvm_binding.load_library_permanently(
-    os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}"))
-_mj_step = numba_types.ExternalFunction("mj_step", numba_types.void(numba_types.intp, numba_types.intp))
 
 
-@numba.njit(nogil=True, cache=True, inline="always")
+def _mj_step_symbol(numba):
+    """numba's type of MuJoCo's C ``mj_step(const mjModel*, mjData*)``, called by symbol from the compiled
+    loops (the addresses passed as 64-bit integers: the same C calling convention as pointers).  A symbol,
+    not a ctypes function pointer (an address baked into the code), so that the loops are cached on disk
+    (``cache=True``) and a warm process does not recompile them (~2 s each).  Made when the first kernel
+    is loaded (:mod:`alignlab.models.jit`: importing numba and llvmlite costs ~0.3-1 s of start-up)."""
+    import llvmlite.binding as llvm_binding  # with numba, at the first kernel (see above)
+
+    llvm_binding.load_library_permanently(
+        os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}"))
+    t = numba.core.types
+    return t.ExternalFunction("mj_step", t.void(t.intp, t.intp))
+
+
+_mj_step = jit.Lazy(_mj_step_symbol)
+
+
+@jit.njit(nogil=True, cache=True, inline="always")
 def quat_to_matrix_rows(qw, qx, qy, qz):  # pragma: no cover - compiled
     """The rotation matrix of a unit quaternion (scalar first, MuJoCo's convention) as its nine
     entries row by row, ``(r00, r01, r02, r10, ..., r22)``: the body-to-world matrix of a free
@@ -111,7 +120,7 @@ def quat_to_matrix_rows(qw, qx, qy, qz):  # pragma: no cover - compiled
             2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
 
 
-@numba.njit(nogil=True, cache=True, inline="always")
+@jit.njit(nogil=True, cache=True, inline="always")
 def _hold_equalities(u, eq_active):  # pragma: no cover - compiled
     """``eq_active`` from the held controls' equality columns (after the ``nu`` actuator columns)."""
     nu = u.shape[0] - eq_active.shape[0]
@@ -119,14 +128,14 @@ def _hold_equalities(u, eq_active):  # pragma: no cover - compiled
         eq_active[i] = u[nu + i] != 0.0
 
 
-@numba.njit(nogil=True, cache=True, inline="always")
+@jit.njit(nogil=True, cache=True, inline="always")
 def _step_controls(U, t, u, ctrl):  # pragma: no cover - compiled
     """The actuator controls of step t: per-step disturbance ``U[t]`` plus the held ``u``."""
     for i in range(ctrl.shape[0]):
         ctrl[i] = U[t, i] + u[i]
 
 
-@numba.njit(nogil=True, cache=True, inline="always")
+@jit.njit(nogil=True, cache=True, inline="always")
 def _store_state(out, t, qpos, qvel):  # pragma: no cover - compiled
     """Row t of ``out`` = [qpos, qvel]."""
     nq = qpos.shape[0]
@@ -136,7 +145,7 @@ def _store_state(out, t, qpos, qvel):  # pragma: no cover - compiled
         out[t, nq + i] = qvel[i]
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _run_steps(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, out):  # pragma: no cover - compiled
     """``len(U)`` calls of ``mj_step``; the controls of step t are ``U[t] + u`` =
     [ctrl (nu), eq_active (neq)] (per-step disturbance + held controls);
@@ -148,7 +157,7 @@ def _run_steps(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, out):  # pragm
         _store_state(out, t, qpos, qvel)
 
 
-@numba.njit(nogil=True, cache=False)
+@jit.njit(nogil=True, cache=False)
 def _run_steps_forced(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, force_fn, t0, dt, P, W,
                       X):  # pragma: no cover - compiled
     """As :func:`_run_steps`, with state-dependent external forces: before each
@@ -173,7 +182,7 @@ _FORCED_LOOPS: dict = {}
 def register_forced_loop(force_fn, loop) -> None:
     """Use ``loop`` (cached, ``loop(m, d, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, dt, P, W, X)``,
     the body of :func:`_run_steps_forced` calling ``force_fn`` directly) for the force kernel ``force_fn``."""
-    _FORCED_LOOPS[force_fn] = loop
+    _FORCED_LOOPS[jit.key(force_fn)] = loop
 
 #: the MuJoCo options a scenario may override (``[simulation] mujoco``), and their enumerations
 SOLVER_OPTION_ENUMS: dict[str, dict[str, int]] = {
@@ -410,13 +419,42 @@ class MujocoVehicle:
         if X is None:
             X = np.zeros((len(U), 1))
         k = self._k if k is None else k
-        loop = _FORCED_LOOPS.get(fn)
+        loop = _FORCED_LOOPS.get(jit.key(fn))
         if loop is not None:
             loop(self._m_addr, self._d_addr, U, self._u, *self._d_views, self.data.xfrc_applied, out,
                  k * self.physics_dt, self.physics_dt, self._P, self._W, X)
             return
         _run_steps_forced(self._m_addr, self._d_addr, U, self._u, *self._d_views, self.data.xfrc_applied, out,
-                          fn, k * self.physics_dt, self.physics_dt, self._P, self._W, X)
+                          jit.compiled(fn), k * self.physics_dt, self.physics_dt, self._P, self._W, X)
+
+    def _cached_pre_roll(self, fn, *args) -> float:
+        """``fn(*args)``, a deterministic pre-roll of ``self.data`` by plain ``mj_step`` calls (settling)
+        that returns a float, or its outcome from the on-disk cache (:mod:`alignlab.models.cache`).
+
+        The entry is keyed by MuJoCo's version, the compiled model (its MJB bytes: options, gravity,
+        equality data...), the integration state before, ``args`` and the code of ``fn``; it holds the
+        float and MuJoCo's integration state after (``mjSTATE_INTEGRATION``, with which ``mj_step``
+        continues bit for bit as if the pre-roll had run in this process).  ``fn`` must step
+        ``self.data`` with MuJoCo only (no Python state of its own, no force kernel).
+        """
+        m, d = self.model, self.data
+        sig = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+        state = np.empty(mujoco.mj_stateSize(m, sig))
+        mujoco.mj_getState(m, d, state, sig)
+        mjb = np.empty(mujoco.mj_sizeModel(m), dtype=np.uint8)
+        mujoco.mj_saveModel(m, None, mjb)
+        code = getattr(fn, "__func__", fn).__code__
+        key = digest("pre-roll-v1", mujoco.__version__, self.kind, code.co_code, repr(code.co_consts),
+                     repr(code.co_names), repr(args), mjb.tobytes(), state.tobytes())
+        name = f"pre_roll_{self.kind}_{key}.bin"
+        got = load_floats(name, state.size + 1)
+        if got is not None:
+            mujoco.mj_setState(m, d, np.ascontiguousarray(got[1:]), sig)
+            return float(got[0])
+        out = float(fn(*args))
+        mujoco.mj_getState(m, d, state, sig)
+        store_floats(name, np.concatenate([[out], state]))
+        return out
 
     def _force_kernel(self):
         """The force kernel of this vehicle (instance attribute, else class attribute), or None."""

@@ -69,10 +69,10 @@ import dataclasses
 import math
 
 import mujoco
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from alignlab.models import jit
 from alignlab.models.errors import ConfigError
 from alignlab.models.vehicles import hulls, waves
 from alignlab.models.vehicles.base import (
@@ -160,7 +160,7 @@ def hull_limits(h: hulls.Hull) -> VehicleLimits:
 P_SCR = 40
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _boat_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - compiled
     """Buoyancy, damping, hydrodynamics, rudder, wind and mooring on the hull (body 1)."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix_rows(qpos[3], qpos[4], qpos[5], qpos[6])
@@ -326,7 +326,7 @@ def _boat_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
 
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _run_boat(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, dt, P, W, X):  # pragma: no cover
     """:func:`~alignlab.models.vehicles.base._run_steps_forced` with :func:`_boat_forces` (cached on disk)."""
     _hold_equalities(u, eq_active)

@@ -51,10 +51,10 @@ from __future__ import annotations
 import math
 
 import mujoco
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from alignlab.models import jit
 from alignlab.models.errors import ConfigError, SimulationError
 from alignlab.models.rotations import dcm_to_quat, euler_to_dcm
 from alignlab.models.vehicles import disturbances as dist
@@ -101,7 +101,7 @@ def road_profile(road_class: str, rng: np.random.Generator, n: int = ROAD_SAMPLE
 ROAD_P0 = 16                    # the profiles start here in the kernel's parameter vector
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _road_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - compiled
     """Road roughness: raise each wheel's contact surface by the profile height under it.
 
@@ -123,7 +123,7 @@ def _road_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
 
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _run_road(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, dt, P, W, X):  # pragma: no cover
     """:func:`~alignlab.models.vehicles.base._run_steps_forced` with :func:`_road_forces` (cached on disk)."""
     _hold_equalities(u, eq_active)
@@ -146,7 +146,7 @@ D_SIZE = 23
 X_WIND, X_FLOOR, X_COLS = 6, 8, 11
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _car_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - compiled
     """The car's disturbances (:mod:`.disturbances`) as ``xfrc_applied`` on the chassis, and the road.
 
@@ -211,7 +211,7 @@ def _car_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - compi
     xfrc[b, 5] = r20 * Mx + r21 * My + r22 * Mz
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _run_car(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, dt, P, W, X):  # pragma: no cover
     """:func:`~alignlab.models.vehicles.base._run_steps_forced` with :func:`_car_forces` (cached on disk)."""
     _hold_equalities(u, eq_active)
@@ -388,18 +388,11 @@ class Car(MujocoVehicle):
         d.eq_active[:] = self._u[m.nu:] != 0
         mujoco.mj_forward(m, d)
         block = int(round(self.physics_hz))
-        last = np.inf
-        for _ in range(max(1, int(settle_s))):
-            if self.road_class == "none":
-                mujoco.mj_step(m, d, nstep=block)
-            else:                       # the road forces under the parked wheels act while settling
-                self._run(np.zeros((block, self._nctrl)), np.empty((block, self._nstate)), 0, fn=_road_forces)
-            self._check_warnings()
-            resid = float(np.abs(d.qvel[:6]).max())
-            # at rest: the suspension has decayed to the solver floor (~1e-10 on a slope)
-            if resid < 1e-11 or (resid < self.REST_TOL and resid > 0.5 * last):
-                break
-            last = resid
+        blocks = max(1, int(settle_s))
+        if self.road_class == "none":   # plain MuJoCo steps: the outcome is kept on disk (~0.25-1 s of start-up)
+            resid = self._cached_pre_roll(self._settle_blocks, block, blocks)
+        else:
+            resid = self._settle_blocks(block, blocks)
         if resid >= self.REST_TOL and not self.engine_idle and not self._disturbed and self.freeze_parked:
             raise SimulationError(f"car: did not come to rest within settle_s = {settle_s:g} s "
                                   f"(max chassis |qvel| {resid:.3g})")
@@ -421,6 +414,24 @@ class Car(MujocoVehicle):
             self._freeze()
         S = self._state
         self._psi_u = self._schedule.psi_cmd = self._measure(S)[1]
+
+    def _settle_blocks(self, block: int, blocks: int) -> float:
+        """Step ``self.data`` in blocks of ``block`` physics steps, at most ``blocks`` of them, until the
+        chassis has come to rest; the chassis |qvel| max at the end (m/s, rad/s)."""
+        m, d = self.model, self.data
+        last = np.inf
+        for _ in range(blocks):
+            if self.road_class == "none":
+                mujoco.mj_step(m, d, nstep=block)
+            else:                       # the road forces under the parked wheels act while settling
+                self._run(np.zeros((block, self._nctrl)), np.empty((block, self._nstate)), 0, fn=_road_forces)
+            self._check_warnings()
+            resid = float(np.abs(d.qvel[:6]).max())
+            # at rest: the suspension has decayed to the solver floor (~1e-10 on a slope)
+            if resid < 1e-11 or (resid < self.REST_TOL and resid > 0.5 * last):
+                break
+            last = resid
+        return resid
 
     def _brake(self, on: bool, spin_angles: NDArray) -> None:
         if on and not self._braked:

@@ -54,10 +54,10 @@ from __future__ import annotations
 import math
 
 import mujoco
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from alignlab.models import jit
 from alignlab.models.errors import ConfigError, SimulationError
 from alignlab.models.vehicles.base import (
     GuardLimits,
@@ -92,7 +92,7 @@ WN_ATT, WN_YAW, ZETA_ATT = 12.0, 4.0, 0.8
 Q_SIZE = 40
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _quad_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - compiled
     """Flight controller (writes the rotor controls 0..3) and wind drag (xfrc of body 1)."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix_rows(qpos[3], qpos[4], qpos[5], qpos[6])
@@ -178,7 +178,7 @@ def _quad_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
 
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _run_quad(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, dt, P, W, X):  # pragma: no cover
     """:func:`~alignlab.models.vehicles.base._run_steps_forced` with :func:`_quad_forces` (cached on disk)."""
     _hold_equalities(u, eq_active)

@@ -2,7 +2,11 @@
 
 Not a timed test: a fresh interpreter runs the command and reports which heavy modules ended up
 in ``sys.modules``.  scipy.signal (~3 s), scipy.stats and the filter library (~2-4 s), the MCAP
-writer, optuna and Ray are not on the path of ``--help`` or of a coarse ``run`` without ``--log``.
+writer, optuna and Ray are not on the path of ``--help`` or of a coarse ``run`` without ``--log``;
+nor is numba (~0.3 s to import, ~0.5 s more to load its registries and scipy.linalg at the first
+kernel, even from its disk cache: ``alignlab.models.jit``), llvmlite, scipy at all, tqdm (a bar shows
+after 3 s only) or multiprocessing (``--jobs``).  The timed figure is ``benchmarks/startup.py``
+(docs/figures.md).
 """
 
 from __future__ import annotations
@@ -11,7 +15,7 @@ import json
 import subprocess
 import sys
 
-HEAVY = ("scipy.signal", "scipy.stats", "scipy.optimize", "filterpy", "optuna", "ray", "mcap")
+HEAVY = ("scipy", "filterpy", "optuna", "ray", "mcap", "numba", "llvmlite", "tqdm", "multiprocessing")
 
 _PROBE = """
 import contextlib, io, json, sys
@@ -44,9 +48,11 @@ def test_help_imports_no_heavy_module(tmp_path):
 
 
 def test_run_of_a_coarse_strategy_imports_no_heavy_module(tmp_path):
-    # a warm fit cache (written by a first run) keeps scipy.optimize off the path as well
-    _loaded(["run", "parked-level", "--set", "duration_s=2", "--json"], tmp_path)
-    r = _loaded(["run", "parked-level", "--set", "duration_s=2", "--json"], tmp_path)
+    # a warm cache (written by a first run: the flicker fit, the settled car) keeps scipy.optimize and the
+    # settling physics off the path as well; the 5 s parked run is the timed one of issue 18
+    _loaded(["run", "parked-level", "--set", "duration_s=5", "--json"], tmp_path)
+    assert list((tmp_path / "cache").glob("pre_roll_car_*.bin")), "the settled car was not cached"
+    r = _loaded(["run", "parked-level", "--set", "duration_s=5", "--json"], tmp_path)
     assert r["code"] in (0, 1)
-    assert [m for m in r["loaded"] if not m.startswith("scipy.optimize")] == []
+    assert [m for m in r["loaded"] if not m.startswith("scipy")] == []
     assert r["loaded"] == [], "the flicker fit cache was not used"

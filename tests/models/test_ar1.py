@@ -27,3 +27,16 @@ def test_ar1_closed_form():
     x[0, 0] = 1.0
     y = ar1_filter(a, x, np.array([a * 1.0]))
     assert y[:, 0].tolist() == [1.5, 0.75, 0.375, 0.1875]
+
+
+def test_python_loop_and_kernel_give_the_same_bits():
+    """A short run filters without loading numba (the Python loop): the same bits as the kernel."""
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal((513, 7)) * 1e-2
+    z = rng.standard_normal(7)
+    for a in (0.0, 0.3, 0.999999, -0.5):
+        y_py = ar1_filter(a, x, z, compiled=False)
+        y_nb = ar1_filter(a, x, z, compiled=True)
+        assert y_py.tobytes() == y_nb.tobytes()
+        ref, _ = lfilter([1.0], [1.0, -a], x, axis=0, zi=z[None, :])
+        assert y_py.tobytes() == ref.tobytes()

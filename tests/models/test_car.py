@@ -244,6 +244,29 @@ def test_determinism_and_chunking():
                           np.concatenate([k.extras["wheel_speed_rr_rps"] for k in kb]))
 
 
+def test_settled_state_from_the_disk_cache_continues_bit_for_bit(tmp_path, monkeypatch):
+    """The settling pre-roll is kept on disk (models/cache.py): a car restored from the cache (MuJoCo's
+    integration state, warm-start included) drives exactly as one that settled in this process."""
+    monkeypatch.setenv("ALIGNLAB_CACHE_DIR", str(tmp_path))
+
+    def make():
+        return Car(_plan({"hold_s": 0.5}, {"accelerate": {"to_speed_mps": 3, "over_s": 1}}), engine_idle=True,
+                   rng=np.random.default_rng(7), heading_deg=20.0, slope_pitch_deg=2.0)
+    a = make()                                   # settles, writes the entry
+    entries = list(tmp_path.glob("pre_roll_car_*.bin"))
+    assert len(entries) == 1
+    b = make()                                   # restores it
+    assert a.settle_residual == b.settle_residual
+    assert a.state.tobytes() == b.state.tobytes()
+    ka, kb = a.step(1500), b.step(1500)
+    for f in ("t_s", "pos_w", "C_nb", "v_n"):
+        assert getattr(ka, f).tobytes() == getattr(kb, f).tobytes(), f
+    # another slope is another model: another entry, not the cached state
+    c = Car(_plan({"hold_s": 1}), heading_deg=20.0, slope_pitch_deg=-2.0)
+    assert len(list(tmp_path.glob("pre_roll_car_*.bin"))) == 2
+    assert not np.array_equal(c.state, a.state)
+
+
 # --------------------------------------------------------------- failures
 def test_divergence_raises_simulation_error(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)                                # MuJoCo writes MUJOCO_LOG.TXT to the cwd

@@ -76,3 +76,38 @@ def test_stationary_increments_are_earth_rate_and_gravity():
                                 np.zeros((n, 3))))
     np.testing.assert_allclose(out.dtheta_b / dt, np.tile(C0.T @ earth.earth_rate_n(L), (n, 1)), atol=1e-16)
     np.testing.assert_allclose(out.dv_b / dt, np.tile(C0.T @ [0, 0, earth.normal_gravity(L)], (n, 1)), atol=1e-12)
+
+
+def _kernel_inputs(rng, n, dt, moving, big_turns):
+    """A chunk of kinematics (turning and accelerating, or at rest) and the state before it."""
+    t0 = float(rng.uniform(0.0, 100.0))
+    t = t0 + dt * np.arange(1, n + 1)
+    rate = 2.0 if big_turns else 0.05
+    ang = np.column_stack([0.05 * np.sin(3 * t), 0.02 * np.cos(2 * t), rate * t + 1.0])
+    C = euler_to_dcm(ang[:, 0], ang[:, 1], ang[:, 2])
+    v = (np.column_stack([12 * np.cos(0.3 * t), -12 * np.sin(0.3 * t), 0.1 * np.sin(t)]) + rng.normal(0, 1e-3, (n, 3))
+         if moving else np.zeros((n, 3)))
+    C0 = euler_to_dcm(0.05 * np.sin(3 * t0), 0.02 * np.cos(2 * t0), rate * t0 + 1.0)
+    v0 = v[0] - 1e-3 if moving else np.zeros(3)
+    return (t, v, np.ascontiguousarray(C), t0, float(rng.uniform(-1.4, 1.4)), float(rng.uniform(-3, 3)),
+            float(rng.uniform(-50.0, 3000.0)), v0, C0)
+
+
+def test_numpy_version_of_the_kernel_gives_the_same_bits():
+    """A short run integrates its truth without numba (models/_truth_kernel.integrate_numpy): the same
+    float64 bits as the compiled kernel, moving (the scalar position loop; small and large rotations per
+    step: both branches of Exp) or at rest (constant position); a sign error or a changed order of
+    operations in either fails here."""
+    from alignlab.models._truth_kernel import integrate, integrate_numpy
+
+    rng = np.random.default_rng(7)
+    for n, dt, moving, big in [(400, 1e-3, True, False), (257, 1 / 1200, True, True), (300, 2e-3, False, False),
+                               (1, 1e-3, True, True), (64, 1e-3, False, True)]:
+        args = _kernel_inputs(rng, n, dt, moving, big)
+        outs = []
+        for f in (integrate, integrate_numpy):
+            o = (np.empty(n), np.empty(n), np.empty(n), np.empty((n, 3)), np.empty((n, 3)))
+            f(*args, *o)
+            outs.append(o)
+        for name, a, b in zip(("lat", "lon", "h", "dtheta", "dv"), *outs, strict=True):
+            assert a.tobytes() == b.tobytes(), (name, n, moving, big, np.max(np.abs(a - b)))
