@@ -15,6 +15,7 @@ its ``configure(parser)`` adds the command's options and handler (``parser.set_d
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import os
 import sys
@@ -135,9 +136,22 @@ def _command_of(argv: Sequence[str]) -> str | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``alignlab ARGV...`` (default ``sys.argv[1:]``) and return the exit status."""
+    as_program = argv is None          # the console script: the process ends with the command
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser(_command_of(argv))
-    args = parser.parse_args(argv)
+    # start-up of the program: no cyclic garbage collection while the command's modules are imported
+    # (numpy, MuJoCo, pydantic's models: ~0.1 s of collections of objects that live as long as the
+    # process, measured with gc.callbacks on `run parked-level`), and those objects are left out of
+    # later collections (gc.freeze).  Not when called from Python (a test calls main() many times).
+    collect = as_program and gc.isenabled()
+    if collect:
+        gc.disable()
+    try:
+        parser = build_parser(_command_of(argv))
+        args = parser.parse_args(argv)
+    finally:
+        if collect:
+            gc.freeze()
+            gc.enable()
     try:
         code = int(args.func(args))
         sys.stdout.flush()  # a closed pipe shows here, inside the handler below

@@ -27,7 +27,6 @@ from alignlab.envs.scenario.context import alignment_context
 from alignlab.envs.scenario.schema import Scenario
 from alignlab.estimator.alignment.strategies import get_strategy
 from alignlab.models import earth
-from alignlab.models.sensors.factory import build_sensor
 from alignlab.models.sensors.imu import ImuModel
 from alignlab.models.truth import TruthChunk, TruthIntegrator, TruthState
 from alignlab.models.vehicles import MujocoVehicle, vehicle_class
@@ -55,6 +54,10 @@ def make_sensors(sc: Scenario, vehicle: MujocoVehicle, run_index: int) -> dict[s
     """The aiding sensors, each with its own named generator."""
     if not sc.aiding:
         return {}
+    # here, not at module level: the sensor models (GNSS, odometer, magnetometer, dual antenna) are
+    # ~15 ms of the start-up of a run that has none (python -X importtime)
+    from alignlab.models.sensors.factory import build_sensor
+
     return {
         name: build_sensor(name, cfg, vehicle=vehicle, site=sc.site,
                            rng=rng_for(sc.seed, f"sensor.{name}", run_index))
