@@ -15,6 +15,7 @@ its ``configure(parser)`` adds the command's options and handler (``parser.set_d
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import os
 import sys
@@ -92,6 +93,18 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: {message}\n")
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: the installed version, looked up only when asked (importlib.metadata reads the
+    distribution's metadata: ~20-40 ms of every command's start-up otherwise, ``python -X importtime``)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        sys.stdout.write(f"alignlab {package_version()}\n")   # on stdout, as argparse's version action
+        parser.exit()
+
+
 def load_entry_point(entry_point: str):
     """The function named by ``"package.module:function"`` (its module imported now)."""
     module, _, name = entry_point.partition(":")
@@ -106,8 +119,7 @@ def build_parser(command: str | None = None, every: bool = False) -> argparse.Ar
     "invalid choice" error are those of the full parser.
     """
     p = _Parser(prog="alignlab", description="A testbed for inertial navigation alignment.")
-    p.add_argument("--version", action="version", version=f"alignlab {package_version()}",
-                   help="print the version of alignlab and exit")
+    p.add_argument("--version", action=_VersionAction, help="print the version of alignlab and exit")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, cmd in COMMANDS.items():
         sp = sub.add_parser(name, help=cmd.help)
@@ -124,9 +136,22 @@ def _command_of(argv: Sequence[str]) -> str | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``alignlab ARGV...`` (default ``sys.argv[1:]``) and return the exit status."""
+    as_program = argv is None          # the console script: the process ends with the command
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser(_command_of(argv))
-    args = parser.parse_args(argv)
+    # start-up of the program: no cyclic garbage collection while the command's modules are imported
+    # (numpy, MuJoCo, pydantic's models: ~0.1 s of collections of objects that live as long as the
+    # process, measured with gc.callbacks on `run parked-level`), and those objects are left out of
+    # later collections (gc.freeze).  Not when called from Python (a test calls main() many times).
+    collect = as_program and gc.isenabled()
+    if collect:
+        gc.disable()
+    try:
+        parser = build_parser(_command_of(argv))
+        args = parser.parse_args(argv)
+    finally:
+        if collect:
+            gc.freeze()
+            gc.enable()
     try:
         code = int(args.func(args))
         sys.stdout.flush()  # a closed pipe shows here, inside the handler below
