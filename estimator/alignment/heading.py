@@ -25,11 +25,14 @@ sensor models); the fields used are listed in each class.
     correction is off (the estimate is then magnetic, not true, heading).
 
 ``dual-antenna`` (Eq. 43-44)
-    The circular mean of the valid baseline headings, minus the azimuth of
-    the nominal baseline levelled with the estimated roll and pitch.
-    One-sigma ``sqrt(mean(sigma_44^2) / N_eff + sigma_mounting^2)``, with
-    ``N_eff = N (1 - a) / (1 + a)``, ``a = exp(-period / tau)`` for
-    time-correlated relative errors (``N`` when white).
+    Each baseline fix is carried to the end of the data by the full attitude
+    integrated from the gyros in the inertial frame (a rolling, pitching,
+    yawing hull needs no still period), and the heading is that of the
+    attitude fitted to the carried fixes about the inertial-frame vertical.
+    One-sigma ``sqrt(max(mean(sigma_44^2), spread^2) / N_eff + sigma_mounting^2
+    + carry + level terms)``, with ``N_eff = N (1 - a) / (1 + a)``,
+    ``a = exp(-period / tau)`` for time-correlated relative errors (``N`` when
+    white); see :class:`DualAntennaHeading`.
 """
 
 from __future__ import annotations
@@ -45,8 +48,10 @@ from pydantic import Field
 from alignlab.estimator.alignment.coarse import level_from_f
 from alignlab.estimator.alignment.motion import TILT_INVALID_RAD, MotionMonitor, judge_static
 from alignlab.estimator.alignment.strategies import AlignmentContext, Estimate, Strategy, StrategyOptions, register
-from alignlab.models.earth import OMEGA_IE, normal_gravity
-from alignlab.models.rotations import euler_to_dcm
+from alignlab.estimator.nav.kernels import inertial_integrals_kernel
+from alignlab.estimator.nav.strapdown import as_increments
+from alignlab.models.earth import earth_rate_n, normal_gravity, transport_rate_n
+from alignlab.models.rotations import dcm_to_euler, euler_to_dcm, rotvec_to_dcm
 
 TWO_PI = 2.0 * math.pi
 
@@ -163,10 +168,28 @@ class MagnetometerHeading(_AidedStrategy):
 
 @register
 class DualAntennaHeading(_AidedStrategy):
-    """``dual-antenna``: dual-antenna GNSS heading, roll and pitch from levelling.
+    """``dual-antenna``: dual-antenna GNSS heading carried by the gyros, roll and pitch from levelling.
 
-    Uses ``aids["dual_antenna"]`` fields: ``t_s``, ``heading_rad``, ``sigma_rad``,
-    ``valid``, ``baseline_b`` (3,), ``mounting_sigma_rad``, ``correlation_time_s``.
+    Every fix is carried to the end of the data through the full attitude integrated from the gyros in the
+    inertial frame [b0] (the body at the start, fixed in inertial space; the increments with coning, as
+    ``inertial-frame``): the baseline of fix ``k`` is ``b_b0k = C_b0b(t_k) b_b`` in [b0], its measured direction
+    ``d_n(t_k)`` (heading and elevation) is turned into the inertial navigation frame [n0] by the Earth rate
+    (and the transport rate of a declared drift), ``d_n0k = Exp([omega_in_n x] t_k) d_n(t_k)``, so that a
+    rolling, pitching and yawing hull needs no still period and no heading for the Earth-rate removal.
+    ``C_n0b0`` is the rotation that takes the mean specific force in [b0] to the mean vertical of [n0]
+    (levelling in the inertial frame), turned about that vertical by the circular mean of the fixes' angles
+    ``phi_k`` between ``C_0 b_b0k`` and ``d_n0k``; the heading is that of
+    ``C_nb(T) = Exp(-[omega_in_n x] T) C_n0b0 C_b0b(T)``.
+
+    Heading one-sigma (quadrature): the baseline noise ``max(mean(sigma_44^2), spread^2) / N_eff`` (the
+    fixes' Eq. 44 sigma, or the carried fixes' own fix-to-fix spread ``spread`` when larger: what the carry
+    or the baseline left), ``N_eff = N (1 - a) / (1 + a)``, ``a = exp(-period / tau)`` for time-correlated
+    relative errors (``N`` when white); the mounting sigma; the gyro bias and ARW over the mean age of the
+    fixes; the level error of the inertial-frame vertical (accelerometer bias and noise, the wave velocity
+    left in the mean specific force) times the tangent of the baseline elevation.
+
+    Uses ``aids["dual_antenna"]`` fields: ``t_s``, ``heading_rad``, ``pitch_rad``, ``sigma_rad``, ``valid``,
+    ``baseline_b`` (3,), ``mounting_sigma_rad``, ``correlation_time_s``.
     """
 
     name = "dual-antenna"
@@ -175,75 +198,129 @@ class DualAntennaHeading(_AidedStrategy):
 
     def __init__(self, ctx: AlignmentContext) -> None:
         super().__init__(ctx)
-        self.sum_c = 0.0
-        self.sum_s = 0.0
-        self.sum_var = 0.0
-        self.sum_t = 0.0
-        self.n = 0
-        self.t_first = math.nan
-        self.t_last = math.nan
         self.block: Any = None
-        #: rad -- the body's rotation about the vertical since the start, integrated from the gyros
-        #: (anticlockwise positive, Earth's vertical rate removed), at the end of the data
-        self.yaw_rad = 0.0
-        self._t_imu = math.nan
-        self._w_up = OMEGA_IE * math.sin(ctx.lat_rad)
+        drift = ctx.drift_velocity_nw_mps
+        w_in = earth_rate_n(ctx.lat_rad)
+        if drift is not None:
+            w_in = w_in + transport_rate_n(ctx.lat_rad, ctx.h_m, np.array([drift[0], drift[1], 0.0]))
+        #: rad/s -- the rotation of the navigation frame in inertial space (Earth rate + declared transport)
+        self._w_in = np.asarray(w_in, float)
+        self._dt0 = 1.0 / ctx.imu_rate_hz
+        self._C = np.eye(3)  # C_b0b at the end of the data
+        self._prev = np.zeros(6)
+        self._V = np.zeros(3)  # int C_b0b f_b dt
+        self._P = np.zeros(3)
+        self._t0 = math.nan
+        self._t = math.nan
+        self._V_ends: list[np.ndarray] = []  # (tau, V) at each block's end: the velocity wander
+        self._b_b0: list[NDArray] = []
+        self._d_n0: list[NDArray] = []
+        self._var: list[NDArray] = []
+        self._tf: list[NDArray] = []
 
-    def _integrate_yaw(self, imu: Any) -> tuple[NDArray, NDArray]:
-        """Advance :attr:`yaw_rad` over the block; (times (m+1,), yaw (m+1,)) from the block's start."""
-        t = np.asarray(imu.t_s, float)
-        t0 = self._t_imu if math.isfinite(self._t_imu) else (float(t[0]) - 1.0 / self.ctx.imu_rate_hz)
-        up = self.level.sum_dv / np.linalg.norm(self.level.sum_dv)
-        dt = np.diff(np.concatenate([[t0], t]))
-        dyaw = np.asarray(imu.dtheta_b, float) @ up - self._w_up * dt
-        ys = self.yaw_rad + np.concatenate([[0.0], np.cumsum(dyaw)])
-        self.yaw_rad = float(ys[-1])
-        self._t_imu = float(t[-1])
-        return np.concatenate([[t0], t]), ys
+    def _carry(self, imu: Any) -> tuple[NDArray, NDArray, NDArray]:
+        """Integrate the block; (times (m+1,), C_b0b (m+1, 3, 3) at them, increments (m, 3))."""
+        t, a, u = as_increments(imu.t_s, imu.dtheta_b, imu.dv_b)
+        if not math.isfinite(self._t0):
+            self._t0 = self._t = float(t[0]) - self._dt0
+        C_start = self._C.copy()
+        tt = np.concatenate([[self._t], t])
+        m = len(t)
+        Cs, Vs, Ps = np.empty((m, 3, 3)), np.empty((m, 3)), np.empty((m, 3))
+        inertial_integrals_kernel(a, u, np.diff(tt), self._C, self._prev, self._V, self._P, Cs, Vs, Ps)
+        self._t = float(t[-1])
+        self._V_ends.append(np.concatenate([[self._t - self._t0], self._V]))
+        return tt, np.concatenate([C_start[None], Cs]), a
 
     def process(self, imu: Any, aids: Mapping[str, Any]) -> None:
         self.level.add(imu)
         self.motion.add(imu, aids)
-        tt, ys = self._integrate_yaw(imu) if len(imu.t_s) and self.level.n else (np.array([0.0]), np.array([0.0]))
+        if len(imu.t_s):
+            tt, Cs, a = self._carry(imu)
+        else:
+            tt, Cs, a = np.array([self._t]), self._C[None].copy(), np.zeros((0, 3))
         b = aids.get("dual_antenna")
         if b is None or not len(b.t_s):
             return
-        ok = np.asarray(b.valid, bool) & np.isfinite(b.heading_rad)
+        ok = np.asarray(b.valid, bool) & np.isfinite(b.heading_rad) & np.isfinite(b.pitch_rad)
         if not ok.any():
             return
         t = np.asarray(b.t_s, float)[ok]
-        # each fix carried to the start by the gyros: heading (clockwise) + yaw (anticlockwise) is constant
-        h = np.asarray(b.heading_rad, float)[ok] + np.interp(t, tt, ys)
-        self.sum_c += float(np.cos(h).sum())
-        self.sum_s += float(np.sin(h).sum())
-        self.sum_var += float(np.square(np.asarray(b.sigma_rad, float)[ok]).sum())
-        self.sum_t += float(t.sum())
-        if self.n == 0:
-            self.t_first = float(t[0])
-        self.t_last = float(t[-1])
-        self.n += int(ok.sum())
+        # C_b0b at each fix: the attitude at the IMU sample before it, turned by its share of the next increment
+        if len(a) and math.isfinite(tt[0]):
+            j = np.clip(np.searchsorted(tt, t, side="right") - 1, 0, len(a) - 1)
+            frac = np.clip((t - tt[j]) / (tt[j + 1] - tt[j]), 0.0, 1.0)
+            C_f = Cs[j] @ rotvec_to_dcm(frac[:, None] * a[j])
+        else:
+            C_f = np.broadcast_to(Cs[-1], (len(t), 3, 3))
+        self._b_b0.append(C_f @ np.asarray(b.baseline_b, float))
+        h = np.asarray(b.heading_rad, float)[ok]
+        p = np.asarray(b.pitch_rad, float)[ok]
+        d_n = np.column_stack([np.cos(p) * np.cos(h), -np.cos(p) * np.sin(h), np.sin(p)])
+        tau = t - (self._t0 if math.isfinite(self._t0) else t[0])
+        self._d_n0.append(np.einsum("kij,kj->ki", rotvec_to_dcm(tau[:, None] * self._w_in), d_n))
+        self._var.append(np.square(np.asarray(b.sigma_rad, float)[ok]))
+        self._tf.append(t)
         self.block = b
 
-    def estimate(self) -> Estimate:
-        roll, pitch, _ = self.level.angles()
-        b = self.block
-        if self.n == 0 or not math.isfinite(roll):
-            return self._estimate(math.nan, math.inf)
-        # the fixes' mean, carried by the gyros from the start to the end of the data
-        psi_baseline = math.atan2(self.sum_s, self.sum_c) - self.yaw_rad
-        v = euler_to_dcm(roll, pitch, 0.0) @ np.asarray(b.baseline_b, float)
-        azimuth_b = math.atan2(-v[1], v[0])
-        n_eff = float(self.n)
-        tau = float(getattr(b, "correlation_time_s", 0.0) or 0.0)
-        if tau > 0 and self.n > 1:
-            period = (self.t_last - self.t_first) / (self.n - 1)
-            a = math.exp(-period / tau)
-            n_eff = max(1.0, self.n * (1.0 - a) / (1.0 + a))
-        var = self.sum_var / self.n / n_eff + float(b.mounting_sigma_rad) ** 2
-        # the propagation over the mean age of the fixes: gyro bias and ARW about the vertical
+    def _tilt_sigma(self, T: float, g: float) -> float:
+        """rad -- one-sigma of the inertial-frame vertical: accelerometer bias and noise over the window, and the
+        velocity the waves (or sway) leave in the mean specific force, ``sqrt(2) sigma_v / (g T)`` with
+        ``sigma_v`` the RMS of the integrated specific force about a quadratic in time (gravity turning with
+        the Earth is quadratic)."""
         e = self.ctx.imu_errors
-        age = max(0.0, self.level.t_s - self.sum_t / self.n)
+        s = math.hypot(e.accel_bias_total_mps2, e.accel_vrw_mpsps / math.sqrt(T)) / g
+        V = np.asarray(self._V_ends)
+        if len(V) >= 5:
+            tau = V[:, 0] / T
+            A = np.column_stack([np.ones_like(tau), tau, tau * tau])
+            r = V[:, 1:] - A @ np.linalg.lstsq(A, V[:, 1:], rcond=None)[0]
+            s = math.hypot(s, math.sqrt(2.0 * float(np.mean(np.sum(r * r, axis=1)))) / (g * T))
+        return s
+
+    def estimate(self) -> Estimate:
+        b = self.block
+        T = self._t - self._t0 if math.isfinite(self._t0) else 0.0
+        if b is None or not self._tf or T <= 0 or not self.level.n:
+            return self._estimate(math.nan, math.inf)
+        b_b0, d_n0 = np.concatenate(self._b_b0), np.concatenate(self._d_n0)
+        var_k, t_f = np.concatenate(self._var), np.concatenate(self._tf)
+        n = len(t_f)
+        # levelling in the inertial frame: the mean specific force in [b0] is the mean vertical of [n0]
+        # (the vertical turns about the Earth axis: its mean over the window is the one at T / 2)
+        u_b0 = self._V / np.linalg.norm(self._V)
+        u_n0 = rotvec_to_dcm(self._w_in * (0.5 * T)) @ np.array([0.0, 0.0, 1.0])
+        ax = np.cross(u_b0, u_n0)
+        s_ax = float(np.linalg.norm(ax))
+        C_0 = rotvec_to_dcm(ax / s_ax * math.atan2(s_ax, float(u_b0 @ u_n0))) if s_ax > 1e-15 else np.eye(3)
+        # each fix's angle about the vertical between the carried baseline and the measured one
+        p = b_b0 @ C_0.T
+        p = p - np.outer(p @ u_n0, u_n0)
+        q = d_n0 - np.outer(d_n0 @ u_n0, u_n0)
+        phi = np.arctan2(np.cross(p, q) @ u_n0, np.sum(p * q, axis=1))
+        phi_mean = math.atan2(float(np.sin(phi).sum()), float(np.cos(phi).sum()))
+        resid = (phi - phi_mean + math.pi) % TWO_PI - math.pi
+        C_n0b0 = rotvec_to_dcm(u_n0 * phi_mean) @ C_0
+        C_nb = rotvec_to_dcm(-self._w_in * T) @ C_n0b0 @ self._C
+        heading = float(dcm_to_euler(C_nb)[2])
+        d_T = C_nb @ np.asarray(b.baseline_b, float)
+        psi_baseline = math.atan2(-d_T[1], d_T[0])
+        n_eff = float(n)
+        tau = float(getattr(b, "correlation_time_s", 0.0) or 0.0)
+        if tau > 0 and n > 1:
+            period = (float(t_f[-1]) - float(t_f[0])) / (n - 1)
+            a = math.exp(-period / tau)
+            n_eff = max(1.0, n * (1.0 - a) / (1.0 + a))
+        var_fix = float(np.mean(var_k))
+        spread2 = float(np.mean(resid * resid)) * n / (n - 1) if n > 1 else 0.0
+        var = max(var_fix, spread2) / n_eff + float(b.mounting_sigma_rad) ** 2
+        # the carry over the mean age of the fixes: gyro bias and ARW
+        e = self.ctx.imu_errors
+        age = max(0.0, self._t - float(t_f.mean()))
         var += (e.gyro_bias_total_rps * age) ** 2 + e.gyro_arw_rpss**2 * age
-        return self._estimate(
-            psi_baseline - azimuth_b, math.sqrt(var), baseline_heading_rad=psi_baseline % TWO_PI, samples=self.n
-        )
+        # a level error turns an elevated baseline's azimuth by the tangent of its elevation
+        elev = np.arcsin(np.clip(d_n0 @ u_n0, -1.0, 1.0))
+        tan_rms = math.sqrt(float(np.mean(np.tan(elev) ** 2)))
+        var += (self._tilt_sigma(T, self.level.g) * tan_rms) ** 2
+        return self._estimate(heading, math.sqrt(var), baseline_heading_rad=psi_baseline % TWO_PI, samples=n,
+                              fix_spread_rad=math.sqrt(spread2))

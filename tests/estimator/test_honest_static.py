@@ -67,22 +67,62 @@ def test_transport_heading_formula():
     assert transport_heading_rad(ctx, -1.0) == transport_heading_rad(ctx, 1.0)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 16's hulls and cos-2s seas roll and pitch the drifting launch together in sea state 2: the dual-antenna "
-    "strategy carries each fix with the gyro rate about the window's mean vertical only, which misses the coupling "
-    "of the pitch rate with the roll (0.082 deg error against a 0.0041 deg sigma); the fix is a full attitude "
-    "propagation between fixes (not done yet, named in the closing note)"))
+#: the drifting launch in sea state 2 (issue 16's hulls and cos-2s seas roll, pitch and yaw it together)
+_YAWING_BOAT = dict(duration_s=60.0, manoeuvre=[{"hold_s": 60.0}],
+                    vehicle={"kind": "boat", "heading_deg": 30.0, "engine": False, "sea_state": 2},
+                    dual_antenna={}, strategy={"method": "dual-antenna"},
+                    site={"lat_deg": 45.0, "lon_deg": -4.5, "height_m": 0.0})
+
+
 def test_dual_antenna_on_a_yawing_drifting_boat_is_honest():
-    """Sea state 2, engine off: the boat yaws; each baseline fix is carried to the end by the gyros, so the
-    heading at the end is right within its sigma (averaging the moving heading was 2-3 deg at 0.005 deg)."""
-    sc = make_scenario(duration_s=60.0, manoeuvre=[{"hold_s": 60.0}],
-                       vehicle={"kind": "boat", "heading_deg": 30.0, "engine": False, "sea_state": 2},
-                       dual_antenna={}, strategy={"method": "dual-antenna"}, site={"lat_deg": 45.0, "lon_deg": -4.5,
-                                                                                    "height_m": 0.0})
+    """Sea state 2, engine off: the boat yaws, rolls and pitches; each baseline fix is carried to the end by the
+    full attitude integrated from the gyros, so the heading at the end is right within its sigma (averaging the
+    moving heading was 2-3 deg at 0.005 deg; a carry with the rate about the mean vertical alone, 0.082 deg at
+    0.0041 deg: it missed the coupling of the pitch rate with the roll)."""
+    sc = make_scenario(**_YAWING_BOAT)
     f = _final(sc)
     assert f["heading_sigma_deg"] is not None and f["heading_error_deg"] is not None
     assert abs(f["heading_error_deg"]) < 3.0 * f["heading_sigma_deg"], f
-    assert abs(f["heading_error_deg"]) < 0.5
+    assert f["heading_sigma_deg"] < 0.01, f  # Eq. 44 over 300 fixes: 0.0717 / sqrt(300) = 0.0041 deg
+    assert f["valid"] is True, f
+
+
+def test_dual_antenna_sigma_is_honest_over_sensor_draws_and_a_wrong_carry_fails():
+    """Monte Carlo over sensor draws on one yawing-boat truth (the truth of the test above, reused): the heading
+    error over its sigma has an RMS in [0.6, 1.5] (60 draws: 1.11) and the sigma stays at the fixes' Eq. 44 value
+    (0.0041-0.0046 deg).  The same data with the gyro increments' sign flipped (a carry turning the wrong way)
+    must fail the same check: its fixes, carried apart, spread by the hull's yaw, which the sigma owns up to (or
+    the error is out of its sigma)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from alignlab.estimator.alignment.heading import DualAntennaHeading
+    from alignlab.models.rotations import dcm_to_euler
+
+    sc = make_scenario(**_YAWING_BOAT)
+
+    def z_and_sigma(est, truth) -> tuple[float, float]:
+        err = (est.heading_rad - float(dcm_to_euler(truth.C_nb[-1])[2]) + math.pi) % (2.0 * math.pi) - math.pi
+        return err / est.heading_sigma_rad, math.degrees(est.heading_sigma_rad)
+
+    good, wrong = [], []
+    for k in range(12):
+        run = Run(sc, run_index=k, truth=truth_for(sc))
+        flipped = DualAntennaHeading(run.ctx)
+        while run.step():
+            b = run.last_imu
+            flipped.process(SimpleNamespace(t_s=b.t_s, dtheta_b=-np.asarray(b.dtheta_b), dv_b=b.dv_b), run.last_aids)
+        good.append(z_and_sigma(run.last_estimate, run.last_truth))
+        wrong.append(z_and_sigma(flipped.estimate(), run.last_truth))
+
+    def passes(rows) -> bool:
+        z, s = np.array(rows).T
+        nrms = float(np.sqrt(np.mean(z * z)))
+        return 0.6 <= nrms <= 1.5 and float(np.max(np.abs(z))) < 4.0 and float(np.max(s)) < 0.006
+
+    assert passes(good), good
+    assert not passes(wrong), wrong
 
 
 @pytest.mark.parametrize("lat_deg", [45.0, 60.0])
