@@ -62,6 +62,13 @@ FIT_SPEED_INVALID_MPS = 2.0
 #: (a unit vector: 1e-13 rad) or this many times
 _SOLVE_TOL = 1e-13
 _SOLVE_MAX_ITER = 50
+#: Hz -- the inertial-frame fit keeps its epochs at about this rate for its residual (the motion it leaves)
+RESIDUAL_RATE_HZ = 10.0
+#: the residual's heading bound times this: the part of the motion the fit absorbed is not in its residual
+#: (population seeds 1-4, the inertial-frame members that rotate or accelerate: the heading error reached 6.8
+#: times the bound alone, seed 1 member 29, a 197 Hz rotor line on a 200 Hz ideal IMU, and 2.9 times on seed 2
+#: member 52; with the factor every valid one is within 2.3 of its whole sigma)
+RESIDUAL_FACTOR = 3.0
 
 
 def level_from_f(f_b: NDArray) -> tuple[float, float]:
@@ -336,6 +343,10 @@ class InertialFrame(Strategy):
         self._R = np.zeros((4, 3))  # sum phi P_b0^T
         self._motion = MotionMonitor(ctx)
         self.fit_velocity_b0_mps = np.zeros(3)
+        #: the fit's epochs kept for its residual (every ``_stride``-th sample: about 10 Hz), tau (s) and P_b0 (m)
+        self._stride = max(1, int(round(ctx.imu_rate_hz / RESIDUAL_RATE_HZ)))
+        self._kept: list[NDArray] = []
+        self._n_seen = 0
 
     def process(self, imu: Any, aids: Mapping[str, Any]) -> None:
         t, a, u = as_increments(imu.t_s, imu.dtheta_b, imu.dv_b)
@@ -353,6 +364,9 @@ class InertialFrame(Strategy):
         self._S += phi.T @ phi
         self._R += phi.T @ Ps
         self._t = float(t[-1])
+        keep = (self._n_seen + np.arange(m)) % self._stride == 0
+        self._kept.append(np.column_stack([tau[keep], Ps[keep]]))
+        self._n_seen += m
 
     def _solve(self) -> NDArray:
         """``C_n0b0`` from the accumulated normal equations."""
@@ -372,11 +386,37 @@ class InertialFrame(Strategy):
                 break
         #: m/s -- the fit's nuisance velocity (the vehicle's mean velocity over ground, in [b0])
         self.fit_velocity_b0_mps = theta[2].copy()
+        self._theta = np.vstack([a_N, theta])  # rows: a_N, a_W, a_U, u (the fit's coefficients)
         up = a_U / np.linalg.norm(a_U)
         west = a_W - np.dot(a_W, up) * up
         west /= np.linalg.norm(west)
         north = np.cross(west, up)
         return np.stack([north, west, up])  # rows: n0 axes in [b0] -> C_n0b0
+
+    def _residual_heading_rad(self, C_n0b0: NDArray) -> tuple[float, float]:
+        """The motion the fit leaves: (RMS of the residual's horizontal part, m; its heading bound, rad).
+
+        The residual ``r_k = P_b0(t_k) - A P_n0(t_k) - u t_k`` over the kept epochs (what the gyros and the
+        gravity model did not explain: translation, heave, sway).  Its effect on the heading is the West
+        column's turn towards North, ``c^T r_N`` with ``c`` the West row of the least-squares solution
+        ``(Phi^T Phi)^-1 Phi^T``; over every residual shape of that energy it is at most
+        ``sqrt([(Phi^T Phi)^-1]_WW) ||r_N||`` (Cauchy-Schwarz); the term is :data:`RESIDUAL_FACTOR` times it (the
+        part the fit absorbed is not in the residual).  A bounded oscillation (a hull's heave and sway over
+        minutes) gives a small term, a vehicle wandering metres in a short window a large one.
+        """
+        K = np.concatenate(self._kept)
+        if len(K) < 8:
+            return 0.0, 0.0
+        tau, P = K[:, 0], K[:, 1:]
+        phi = np.column_stack([gravity_position_n0(tau, self.ctx.lat_rad, self._g), tau])
+        r = P - phi @ self._theta
+        r_n0 = r @ C_n0b0.T  # in [n0]
+        rh = float(np.sqrt(np.mean(r_n0[:, 0] ** 2 + r_n0[:, 1] ** 2)))
+        r = [1, 2, 3]
+        scale = np.sqrt(np.diag(self._S)[r])
+        Sinv = np.linalg.inv(self._S[np.ix_(r, r)] / np.outer(scale, scale)) / np.outer(scale, scale)
+        norm_n = math.sqrt(float(np.sum(r_n0[:, 0] ** 2)) * self._stride)
+        return rh, RESIDUAL_FACTOR * math.sqrt(max(float(Sinv[0, 0]), 0.0)) * norm_n
 
     def estimate(self) -> Estimate:
         T = self._t - self._t0 if math.isfinite(self._t0) else 0.0
@@ -398,9 +438,21 @@ class InertialFrame(Strategy):
         terms.append(e.accel_bias_instability_mps2 / T / (wh * self._g))
         mo = self._motion.motion()
         judge_static(self, mo, self._g, uses_rotation=False)  # rotations are compensated, sway averaged
-        # the rotation term stays: on a vehicle that turns or rocks beyond the allowance its heading is off by more
-        # than the still-case terms (population members with 14-28 sigma errors when it was dropped)
-        terms = judge_heading(self, mo, terms, 0.0)
+        # a vehicle that turns or rocks beyond the allowance: the rotations are compensated by the gyros, what is
+        # left uncompensated is the motion the fit does not explain, bounded from its residual (the window of a
+        # vehicle that did not rotate keeps its still-case sigma: the accelerations a parked car's occupants
+        # make are averaged by the fit, tests/envs/test_replay.py on the laser-gyro recording)
+        # (counting the whole rotation instead, 33 deg of a hull's yaw rocking over 600 s read as a rate, made
+        # boat-sea-state 'no usable heading'; with no term, rotating and wandering population members were
+        # 14-28 sigma off: tests/estimator/test_honest_static.py)
+        if mo.rotated:
+            rh, term = self._residual_heading_rad(C_n0b0)
+            terms.append(term)
+            self.warn("fit-residual", f"motion left in the inertial-frame fit: {rh:.2g} m RMS horizontal residual, "
+                      f"heading term {math.degrees(term):.2g} deg in the sigma")
+        else:
+            self.clear_warning("fit-residual")
+        terms = judge_heading(self, mo, terms, 0.0, uses_rotation=False)
         u = float(np.linalg.norm(self.fit_velocity_b0_mps))
         if u > FIT_SPEED_ALLOWED_MPS:
             v_north = float((C_n0b0 @ self.fit_velocity_b0_mps)[0])

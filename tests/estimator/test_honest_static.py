@@ -125,6 +125,60 @@ def test_dual_antenna_sigma_is_honest_over_sensor_draws_and_a_wrong_carry_fails(
     assert not passes(wrong), wrong
 
 
+def test_inertial_frame_on_a_rocking_yawing_hull_is_valid_and_honest():
+    """The drifting launch in sea state 2 rolls, pitches and yaws beyond the static allowance; inertial-frame
+    compensates the rotation with the gyros, so the rotation itself is no error (counted as a rate it made
+    boat-sea-state 'no usable heading': 1055 deg).  What the fit leaves (heave and sway, 0.01 m RMS over 60 s)
+    bounds its effect: 1.7-2.0 deg on 60 s; the error (0.05-0.6 deg) is within it, and without it (0.15 deg from
+    the still-case terms) it would be up to 4 sigma off."""
+    sc = make_scenario(**{**_YAWING_BOAT, "strategy": {"method": "inertial-frame"}})
+    for k in range(3):
+        f = Run(sc, run_index=k, truth=truth_for(sc)).run()["final"]
+        assert f["valid"] is True, f["warnings"]
+        assert any(w.startswith("motion left in the inertial-frame fit") for w in f["warnings"]), f["warnings"]
+        assert abs(f["heading_error_deg"]) < 3.0 * f["heading_sigma_deg"] < 10.0, f
+
+
+#: population seed 1 members 104 (a car's tight 270 deg turn, tactical IMU, 13.8 sigma off when the rotation term
+#: was dropped) and 124 (a quadrotor hovering in 1 m/s gusts, ideal IMU: 1.9 deg at a zero sigma)
+_BLUNT = {
+    "car-rotates": dict(duration_s=36.0, seed=584083322, manoeuvre=[{"hold_s": 15.0}, {"rotate": {"by_deg": 270.0}},
+                                                                  {"hold_s": 21.0}],
+                        site={"lat_deg": -75.838, "lon_deg": 99.378, "height_m": 1934.0},
+                        vehicle={"kind": "car", "heading_deg": 352.8}, imu={"grade": "tactical", "rate_hz": 200},
+                        strategy={"method": "inertial-frame"}),
+    "quadrotor-gusts": dict(duration_s=40.0, seed=1691176663, manoeuvre=[{"hold_s": 40.0}],
+                            site={"lat_deg": 71.448, "lon_deg": -40.108, "height_m": 794.0},
+                            vehicle={"kind": "quadrotor", "heading_deg": 21.5, "start": "hover", "altitude_m": 17.0,
+                                     "wind_nw_mps": [-1.47, -2.5], "gust_sigma_mps": 1.0},
+                            imu={"grade": "ideal", "rate_hz": 100}, strategy={"method": "inertial-frame"}),
+}
+
+
+@pytest.mark.parametrize("case", sorted(_BLUNT))
+def test_inertial_frame_still_catches_a_vehicle_that_wanders(case):
+    """The blunt cases stay caught: the motion the fit leaves (2.2 m and 0.076 m RMS) makes the heading sigma
+    thousands and 136 deg: 'no usable heading', invalid."""
+    f = _final(make_scenario(**_BLUNT[case]))
+    assert f["valid"] is False, f
+    assert any(w.startswith("motion left in the inertial-frame fit") for w in f["warnings"]), f["warnings"]
+    assert any("no usable heading" in w for w in f["warnings"]), f["warnings"]
+
+
+@pytest.mark.slow
+def test_boat_sea_state_passes_its_expect():
+    """Built-in boat-sea-state (the launch drifting in sea state 4, 600 s, waves abeam): inertial-frame is valid,
+    -0.011 deg at a 0.11 deg sigma (was 'no usable heading', a 1055 deg sigma from 33 deg of yaw rocking)."""
+    from alignlab.envs.run.score import expect_block
+    from alignlab.envs.scenario.schema import load_scenario
+
+    sc = load_scenario("boat-sea-state")
+    res = Run(sc).run()
+    assert expect_block(sc, res)["expect"]["passed"], res["final"]
+    f = res["final"]
+    assert f["valid"] is True and abs(f["heading_error_deg"]) < 3.0 * f["heading_sigma_deg"] < 0.5, f
+
+
 @pytest.mark.parametrize("lat_deg", [45.0, 60.0])
 def test_inertial_frame_converges_on_ideal_data(lat_deg):
     """Zero-error increments of a still IMU over 1800 s: the fixed point is solved to convergence
