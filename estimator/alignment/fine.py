@@ -91,8 +91,11 @@ MIN_START_SIGMA_DEG = 0.01
 #: inflation of the coarse sigmas into the filter's priors (see the module docstring)
 PRIOR_INFLATION = 5.0
 #: GNSS position updates refused in a row that re-initialise the filter (5 s at 5 Hz): a filter whose
-#: covariance no longer covers its error refuses every fix and never recovers (a lock-out)
+#: covariance no longer covers its error refuses every fix and never recovers (a lock-out); the same
+#: count of DVL or odometer updates refused in a row re-initialises the velocity from that sensor
 REINIT_REFUSALS = 25
+#: one-sigma of the velocity (m/s) after a re-initialisation (GNSS track, DVL or odometer)
+REINIT_VELOCITY_SIGMA_MPS = 0.5
 #: correlation time of the in-run biases (s) when neither the options nor the IMU model give one
 DEFAULT_BIAS_CORR_TIME_S = 1000.0
 
@@ -196,6 +199,18 @@ def _aids_say_moving(w: Window, aids: Mapping[str, Any]) -> bool:
         if np.any(np.hypot(g.v_n[sel, 0], g.v_n[sel, 1]) > 0.2 + 3 * g.velocity_sigma_mps):
             return True
     return False
+
+
+def _dvl_says_moving(w: Window, aids: Mapping[str, Any]) -> bool:
+    """A DVL velocity over ground in the window beyond 0.05 m/s and three times its noise: a boat
+    carried by a current (or drifting) looks still to the IMU, a zero-velocity update there would
+    contradict the DVL and the gate would then refuse every DVL update (a lock-out)."""
+    d = aids.get("dvl")
+    if d is None or not len(d.t_s):
+        return False
+    sel = (d.t_s > w.t_start_s) & (d.t_s <= w.t_s) & d.valid
+    v = np.asarray(d.v_b, float)[sel]
+    return bool(len(v)) and bool(np.any(np.linalg.norm(v, axis=1) > 0.05 + 3.0 * float(d.noise_mps)))
 
 
 def _speed_change_rate(tt: NDArray, speed: NDArray, sigma: float) -> tuple[float, float]:
@@ -377,6 +392,8 @@ class _FineStrategy(Strategy):
         self._start_t = _NAN
         self._last_gnss = None
         self._last_da_t = -math.inf
+        # time of the last accepted update of a body-velocity sensor (``dvl``, ``odometer``)
+        self._aid_ok_t: dict[str, float] = {}
         # mean gyro rate over the still stretch before the first motion (for a filter that starts moving)
         self._still_w = np.zeros(3)
         self._still_var = np.zeros(3)
@@ -449,33 +466,48 @@ class _FineStrategy(Strategy):
             if src == "given" and self._lev_T >= self._level_s and not self._moved:
                 h = math.radians(self.options.initial_heading_deg)
                 sh = math.radians(self.options.initial_heading_sigma_deg)
-                return self._level_start(roll, pitch, h, sh, s_lev, src)
+                return self._level_start(roll, pitch, h, sh, s_lev, src, aids)
             if src == "gyrocompass" and self._coarse is not None and not self._moved:
                 est = self._coarse.estimate()
                 if self._lev_T >= self._coarse_s and math.isfinite(est.heading_rad) \
                         and math.degrees(est.heading_sigma_rad) < MAX_START_HEADING_SIGMA_DEG:
                     sh = min(PRIOR_INFLATION * est.heading_sigma_rad, math.radians(MAX_START_HEADING_SIGMA_DEG))
-                    return self._level_start(est.roll_rad, est.pitch_rad, est.heading_rad, sh, s_lev, src)
+                    return self._level_start(est.roll_rad, est.pitch_rad, est.heading_rad, sh, s_lev, src, aids)
             if src == "dual_antenna" and self._lev_T >= self._level_s and not self._moved:
                 r = self._dual_antenna_heading(aids.get("dual_antenna"), roll, pitch)
                 if r is not None:
-                    return self._level_start(roll, pitch, r[0], r[1], s_lev, src)
+                    return self._level_start(roll, pitch, r[0], r[1], s_lev, src, aids)
             if src == "magnetometer" and self._lev_T >= self._level_s and not self._moved:
                 r = self._magnetic_heading(aids.get("magnetometer"), roll, pitch, s_lev)
                 if r is not None and math.degrees(r[1]) < MAX_START_HEADING_SIGMA_DEG:
-                    return self._level_start(roll, pitch, r[0], r[1], s_lev, src)
+                    return self._level_start(roll, pitch, r[0], r[1], s_lev, src, aids)
             if src == "track":
                 r = self._track(t, a, u, aids, roll, pitch, moving_now)
                 if r is not None:
                     return r
         return None
 
-    def _level_start(self, roll, pitch, heading, s_heading, s_lev, src):
+    def _level_start(self, roll, pitch, heading, s_heading, s_lev, src, aids):
         self._heading_source = src
         C = euler_to_dcm(roll, pitch, heading)
         s_tilt = max(PRIOR_INFLATION * s_lev, math.radians(0.05))
         s_heading = max(s_heading, math.radians(MIN_START_SIGMA_DEG))
-        return C, s_heading, s_tilt, np.zeros(3), 0.1
+        v, s_v = self._dvl_start_velocity(C, s_heading, aids)
+        return C, s_heading, s_tilt, v, s_v
+
+    def _dvl_start_velocity(self, C_nb, s_heading, aids) -> tuple[NDArray, float]:
+        """The start velocity (NWU, m/s) and its one-sigma: still (0, 0.1 m/s), or, with a DVL in the
+        aids, its last valid velocity over ground turned to North with the start attitude (a boat
+        carried by a current moves at a constant velocity that the levelling cannot see); its sigma
+        adds the DVL noise, the heading sigma's share of the speed and the lever arm's rotation term."""
+        d = aids.get("dvl") if "dvl" in self.aids_used else None
+        if d is None or not len(d.t_s) or not np.any(d.valid):
+            return np.zeros(3), 0.1
+        i = int(np.nonzero(d.valid)[0][-1])
+        v_b = np.asarray(d.v_b[i], float)
+        v = C_nb @ v_b
+        s_v = math.sqrt(float(d.noise_mps) ** 2 + (float(np.linalg.norm(v_b)) * s_heading) ** 2 + 0.05**2)
+        return v, s_v
 
     def _dual_antenna_heading(self, b, roll, pitch):
         if b is None or not len(b.t_s) or not np.any(b.valid) or not math.isfinite(roll):
@@ -733,7 +765,7 @@ class _FineStrategy(Strategy):
         _, _, s_lev = self._level()
         s_tilt = max(PRIOR_INFLATION * s_lev, math.radians(0.5)) if math.isfinite(s_lev) else math.radians(1.0)
         s_pos = np.sqrt(np.diag(pos.R)) + 0.05
-        f.reinitialise(dx, {"pos": s_pos, "vel": 0.5,
+        f.reinitialise(dx, {"pos": s_pos, "vel": REINIT_VELOCITY_SIGMA_MPS,
                             "att": [s_tilt, s_tilt, math.radians(MAX_START_HEADING_SIGMA_DEG)]},
                        f"filter re-initialised at t={te:.0f} s: {n_refused} GNSS updates refused")
 
@@ -750,7 +782,15 @@ class _FineStrategy(Strategy):
         if self.nonholonomic:
             items.append(meas.nonholonomic(f, self.options.nhc_sigma_mps, la,
                                            sigma_vertical_mps=self.options.nhc_vertical_sigma_mps))
-        f.update_stack(items)
+        ok = f.update_stack(items)
+        if ok[0]:
+            self._aid_ok_t["odometer"] = te
+        n = f.refused_in_a_row("odometer")
+        if n >= REINIT_REFUSALS:
+            # the forward speed from the odometer, no lateral or vertical speed at its site (the car's
+            # non-holonomic constraint): predicted minus measured, body axes at the site
+            z_b = np.array([items[0].z[0], *(items[1].z if len(items) > 1 else (0.0, 0.0))])
+            self._reinitialise_velocity(te, "odometer", z_b, n)
 
     def _apply_dual_antenna(self, te, d, i) -> None:
         if d.correlation_time_s > 0 and te - self._last_da_t < d.correlation_time_s:
@@ -769,11 +809,39 @@ class _FineStrategy(Strategy):
 
     def _apply_dvl(self, te, d, i) -> None:
         f = self.filter
-        f.update(*meas.body_velocity(f, d.v_b[i], max(float(d.noise_mps), 1e-3), np.asarray(d.lever_arm_b, float)))
+        m = meas.body_velocity(f, d.v_b[i], max(float(d.noise_mps), 1e-3), np.asarray(d.lever_arm_b, float))
+        if f.update(*m):
+            self._aid_ok_t["dvl"] = te
+        n = f.refused_in_a_row("dvl")
+        if n >= REINIT_REFUSALS:
+            self._reinitialise_velocity(te, "DVL", np.asarray(m.z, float), n)
+
+    def _reinitialise_velocity(self, te: float, label: str, z_b: NDArray, n_refused: int) -> None:
+        """Restart the filter's velocity from a body-velocity sensor (DVL, odometer) after
+        ``n_refused`` of its updates refused in a row: ``z_b`` (3,) m/s is the predicted minus the
+        measured velocity at the sensor's site, body axes, so the velocity error is ``C_nb z_b``.
+        The position is kept (no fix) and its one-sigma grows by that velocity error over the time
+        since the sensor's last accepted update (the error it has integrated since, at most); the
+        velocity gets :data:`REINIT_VELOCITY_SIGMA_MPS`, the attitude the start priors (as the GNSS
+        restart), the bias states are kept."""
+        f = self.filter
+        dv = f.nav.C_nb @ np.asarray(z_b, float)
+        dx = np.zeros(9)
+        dx[3:6] = dv
+        kind = "dvl" if label == "DVL" else label
+        elapsed = max(te - self._aid_ok_t.get(kind, self._start_t), 0.0)
+        p = f.layout["pos"]
+        s_pos = np.sqrt(np.diag(f.P)[p] + (float(np.linalg.norm(dv)) * elapsed) ** 2)
+        _, _, s_lev = self._level()
+        s_tilt = max(PRIOR_INFLATION * s_lev, math.radians(0.5)) if math.isfinite(s_lev) else math.radians(1.0)
+        f.reinitialise(dx, {"pos": s_pos, "vel": REINIT_VELOCITY_SIGMA_MPS,
+                            "att": [s_tilt, s_tilt, math.radians(MAX_START_HEADING_SIGMA_DEG)]},
+                       f"filter re-initialised at t={te:.0f} s: {n_refused} {label} updates refused "
+                       f"(velocity {float(np.linalg.norm(dv)):.2g} m/s off)")
 
     def _apply_zupt(self, te, w: Window, aids) -> None:
         f = self.filter
-        if np.linalg.norm(f.sd.v_n) > 0.5 or _aids_say_moving(w, aids):
+        if np.linalg.norm(f.sd.v_n) > 0.5 or _aids_say_moving(w, aids) or _dvl_says_moving(w, aids):
             return
         # the window's gyro noise also drove the attitude: its ZARU variance is doubled (not counted twice)
         f.update_stack([meas.zero_velocity(f, self.options.zupt_sigma_mps),
