@@ -74,7 +74,8 @@ def imu_error_model(spec: ImuSpec) -> ImuErrorModel:
         accel_vrw_mpsps=a.white_noise,
         gyro_bias_gm_sigma_rps=g.gm_sigma, gyro_bias_corr_time_s=g.bias_corr_time_s,
         accel_bias_gm_sigma_mps2=a.gm_sigma, accel_bias_corr_time_s=a.bias_corr_time_s,
-        accel_misalignment_rad=a.misalignment_rad,
+        accel_misalignment_rad=a.misalignment_rad, gyro_scale_factor=g.scale_factor,
+        gyro_scale_factor_asymmetry=g.scale_factor_asymmetry, gyro_misalignment_rad=g.misalignment_rad,
     )
 
 

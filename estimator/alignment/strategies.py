@@ -69,6 +69,10 @@ class ImuErrorModel:
     accel_misalignment_rad : rad -- one-sigma of each off-diagonal element of the accelerometer triad's
         misalignment matrix (axis misalignment and non-orthogonality, the datasheet's cross-axis figure);
         0 when unknown
+    gyro_scale_factor, gyro_scale_factor_asymmetry : one-sigma of the gyro scale-factor error and the
+        size of its asymmetry (K+ - K-)/K, dimensionless; 0 when unknown
+    gyro_misalignment_rad : rad -- one-sigma of each off-diagonal element of the gyro triad's
+        misalignment; 0 when unknown
     """
 
     gyro_bias_rps: float
@@ -82,6 +86,9 @@ class ImuErrorModel:
     accel_bias_gm_sigma_mps2: float = 0.0
     accel_bias_corr_time_s: float = math.inf
     accel_misalignment_rad: float = 0.0
+    gyro_scale_factor: float = 0.0
+    gyro_scale_factor_asymmetry: float = 0.0
+    gyro_misalignment_rad: float = 0.0
 
     @property
     def gyro_bias_total_rps(self) -> float:
@@ -350,7 +357,12 @@ class FreeInertial(Strategy):
     * velocity: ``sqrt((b_a t)^2 + (g b_g t^2 / 2)^2 + VRW^2 t)``;
     * position: ``sqrt((b_a t^2 / 2)^2 + (g b_g t^3 / 6)^2 + VRW^2 t^3 / 3)``;
 
-    with ``b`` the repeatability and instability combined.
+    with ``b`` the repeatability and instability combined; and the attitude error that the gyro
+    scale factor ``s``, its asymmetry ``a`` and the misalignment ``m`` turn a rotation into:
+    ``sqrt(s^2 + (a/2)^2 + 2 m^2) |Theta|``, ``Theta_i`` the angle turned about body axis ``i``
+    (summed over the blocks of about 1 s, so that the noise does not add up), in the tilt's
+    velocity and position terms too.  Without it a navigation-grade car that turned 180 deg ended
+    0.0013 deg off at a 3.5e-5 deg sigma (population seed 1 member 206, 36 sigma).
     """
 
     name = "free-inertial"
@@ -362,18 +374,33 @@ class FreeInertial(Strategy):
         self._t0 = ctx.initial_state.t_s
         self._sd = Strapdown(ctx.initial_state)
         self._g = float(normal_gravity(ctx.initial_state.lat_rad, ctx.initial_state.h_m))
+        #: angle turned about each body axis (rad): the sum over the blocks of |their net rotation|
+        self._turned_b = np.zeros(3)
 
     def process(self, imu: Any, aids: Mapping[str, Any]) -> None:
         self._sd.process(imu.t_s, imu.dtheta_b, imu.dv_b)
+        if len(imu.t_s):
+            self._turned_b += np.abs(np.asarray(imu.dtheta_b, float).sum(axis=0))
+
+    def rotation_attitude_sigma(self) -> float:
+        """One-sigma attitude error (rad) that the gyro scale factor, its asymmetry and the misalignment
+        left from the rotations so far (see the class docstring)."""
+        e = self.ctx.imu_errors
+        k = math.sqrt(e.gyro_scale_factor**2 + (0.5 * e.gyro_scale_factor_asymmetry) ** 2
+                      + 2.0 * e.gyro_misalignment_rad**2)
+        return k * float(np.linalg.norm(self._turned_b))
 
     def estimate(self) -> Estimate:
         s = self._sd.state
         e = self.ctx.imu_errors
         t = s.t_s - self._t0
         bg, ba = e.gyro_bias_total_rps, e.accel_bias_total_mps2
-        att = math.sqrt((bg * t) ** 2 + e.gyro_arw_rpss**2 * t)
-        vel = math.sqrt((ba * t) ** 2 + (self._g * bg * t * t / 2) ** 2 + e.accel_vrw_mpsps**2 * t)
-        pos = math.sqrt((ba * t * t / 2) ** 2 + (self._g * bg * t**3 / 6) ** 2 + e.accel_vrw_mpsps**2 * t**3 / 3)
+        rot = self.rotation_attitude_sigma()
+        att = math.sqrt((bg * t) ** 2 + e.gyro_arw_rpss**2 * t + rot**2)
+        vel = math.sqrt((ba * t) ** 2 + (self._g * bg * t * t / 2) ** 2 + e.accel_vrw_mpsps**2 * t
+                        + (self._g * rot * t) ** 2)
+        pos = math.sqrt((ba * t * t / 2) ** 2 + (self._g * bg * t**3 / 6) ** 2 + e.accel_vrw_mpsps**2 * t**3 / 3
+                        + (self._g * rot * t * t / 2) ** 2)
         roll, pitch, heading = (float(x) for x in dcm_to_euler(s.C_nb))
         return Estimate(s.t_s, roll, pitch, heading, att, att, att, C_nb=s.C_nb, v_n=s.v_n, lat_rad=s.lat_rad,
                         lon_rad=s.lon_rad, h_m=s.h_m, velocity_sigma_mps=vel, position_sigma_m=pos)
