@@ -205,7 +205,7 @@ def _quad_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
         _rotor_lines(P, D, ctrl, x, xfrc, t0, t1, t2, t3, t4, t5, t6, t7, t8)
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _rotor_lines(P, D, ctrl, x, xfrc, r00, r01, r02, r10, r11, r12, r20, r21, r22):  # pragma: no cover - compiled
     """Per-motor lines and frame modes (:data:`~.disturbances.QUAD_PRESETS`): each rotor's speed from its lagged
     thrust, the imbalance force rotating at the shaft rate in the rotor plane, the blade-pass thrust ripple
