@@ -45,9 +45,9 @@ import zlib
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import lfilter
 
 from alignlab.models.errors import ConfigError
+from alignlab.models.sensors.ar1 import ar1_filter
 
 AIR_DENSITY_KGPM3 = 1.225          # ISA sea level
 GUST_DT_S = 0.1
@@ -480,10 +480,11 @@ def rotor_rev_s(thrust_n, ct: float = PROP_CT) -> NDArray:
 def gauss_markov(n: int, dt: float, sigma: NDArray, tau: float, state: NDArray, rng: np.random.Generator
                  ) -> tuple[NDArray, NDArray]:
     """``n`` steps of first-order Gauss-Markov processes (one per column of ``sigma``) from ``state``
-    (vectorised, ``scipy.signal.lfilter``): x_k = phi x_(k-1) + sigma sqrt(1 - phi^2) w_k, phi = e^(-dt/tau)."""
+    (vectorised, :func:`~alignlab.models.sensors.ar1.ar1_filter`, the bits of ``scipy.signal.lfilter`` without its
+    import on the path of ``run``): x_k = phi x_(k-1) + sigma sqrt(1 - phi^2) w_k, phi = e^(-dt/tau)."""
     phi = math.exp(-dt / tau)
     xi = rng.standard_normal((n, len(sigma))) * (np.asarray(sigma) * math.sqrt(1.0 - phi * phi))
-    x, _ = lfilter([1.0], [1.0, -phi], xi, axis=0, zi=(phi * state)[None])
+    x = ar1_filter(phi, xi, phi * np.asarray(state, float))
     return x, x[-1].copy()
 
 
@@ -494,5 +495,5 @@ def gauss_markov2(n: int, dt: float, sigma: NDArray, tau: float, state: NDArray,
     have no white derivative).  ``state``: (2, k), the two stages' last values."""
     x1, s1 = gauss_markov(n, dt, np.asarray(sigma) * math.sqrt(2.0), tau, state[0], rng)
     phi = math.exp(-dt / tau)
-    x2, _ = lfilter([1.0 - phi], [1.0, -phi], x1, axis=0, zi=(phi * state[1])[None])
+    x2 = ar1_filter(phi, (1.0 - phi) * x1, phi * np.asarray(state[1], float))
     return x2, np.stack([s1, x2[-1]])
