@@ -88,6 +88,7 @@ strategy that sees a run of them re-initialises the filter (:meth:`InsFilter.rei
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
@@ -291,6 +292,13 @@ def discretize(F: NDArray, Qc: NDArray, T: float) -> tuple[NDArray, NDArray]:
 
 MA_ROW = np.array([p[0] for p in MA_PAIRS], dtype=np.int64)
 MA_COL = np.array([p[1] for p in MA_PAIRS], dtype=np.int64)
+
+
+@functools.lru_cache(maxsize=256)
+def _chi2_ppf(p: float, dof: int) -> float:
+    """``scipy.stats.chi2.ppf(p, dof)``, remembered: the same few (p, dof) come back at every update of
+    the NIS monitor, and one scipy.stats call costs ~1 ms (6 % of a gymnasium step, cProfile)."""
+    return float(chi2.ppf(p, dof))
 
 
 @njit(cache=True)
@@ -669,7 +677,7 @@ class InsFilter:
     # ------------------------------------------------------------------ updates
     def _threshold(self, m: int) -> float:
         if m not in self._chi2:
-            self._chi2[m] = float(chi2.ppf(self._gate_p, m))
+            self._chi2[m] = _chi2_ppf(self._gate_p, m)
         return self._chi2[m]
 
     def _monitor(self, kind: str, nis: float, dof: int, accepted: bool) -> None:
@@ -685,7 +693,7 @@ class InsFilter:
             return
         total = sum(w[0] for w in win)
         n = sum(w[1] for w in win)
-        hi = max(float(chi2.ppf(NIS_PROBABILITY, n)), NIS_RATIO * n)
+        hi = max(_chi2_ppf(NIS_PROBABILITY, n), NIS_RATIO * n)
         if total > hi:
             self.warnings.append(f"{kind} inconsistent at t={self.t_s:.0f} s: NIS {total:.0f} over the last "
                                  f"{len(win)} updates, expected {n} (bound {hi:.0f})")
