@@ -96,9 +96,10 @@ class _DelayedBar:
         if time.time() - self.t0 >= BAR_DELAY_S:
             from tqdm import tqdm  # here, not at module level: see the class docstring
 
-            self.bar = tqdm(initial=self.n, **self.kwargs)
-            self.bar.start_t = self.t0          # elapsed and rate from the start of the job
-            self.bar.refresh()
+            self.bar = tqdm(initial=self.n, delay=BAR_DELAY_S, **self.kwargs)
+            # as if made at the start of the job: elapsed, rate, and when tqdm shows it (delay, mininterval)
+            self.bar.start_t = self.bar.last_print_t = self.t0
+            self.bar.update(0)
 
     def close(self) -> None:
         if self.bar is not None:

@@ -92,7 +92,6 @@ from alignlab.models.vehicles.options import check_number
 _WARNINGS = [str(k)[len("mjWARN_"):] for k in mujoco.mjtWarning.__members__ if k != "mjNWARNING"]
 
 
-
 def _mj_step_symbol(numba):
     """numba's type of MuJoCo's C ``mj_step(const mjModel*, mjData*)``, called by symbol from the compiled
     loops (the addresses passed as 64-bit integers: the same C calling convention as pointers).  A symbol,

@@ -390,9 +390,9 @@ class Car(MujocoVehicle):
         block = int(round(self.physics_hz))
         blocks = max(1, int(settle_s))
         if self.road_class == "none":   # plain MuJoCo steps: the outcome is kept on disk (~0.25-1 s of start-up)
-            resid = self._cached_pre_roll(self._settle_blocks, block, blocks)
+            resid = self._cached_pre_roll(self._settle_blocks, block, blocks, self.REST_TOL)
         else:
-            resid = self._settle_blocks(block, blocks)
+            resid = self._settle_blocks(block, blocks, self.REST_TOL)
         if resid >= self.REST_TOL and not self.engine_idle and not self._disturbed and self.freeze_parked:
             raise SimulationError(f"car: did not come to rest within settle_s = {settle_s:g} s "
                                   f"(max chassis |qvel| {resid:.3g})")
@@ -415,9 +415,9 @@ class Car(MujocoVehicle):
         S = self._state
         self._psi_u = self._schedule.psi_cmd = self._measure(S)[1]
 
-    def _settle_blocks(self, block: int, blocks: int) -> float:
+    def _settle_blocks(self, block: int, blocks: int, rest_tol: float) -> float:
         """Step ``self.data`` in blocks of ``block`` physics steps, at most ``blocks`` of them, until the
-        chassis has come to rest; the chassis |qvel| max at the end (m/s, rad/s)."""
+        chassis has come to rest (``rest_tol``: :attr:`REST_TOL`); the chassis |qvel| max at the end (m/s, rad/s)."""
         m, d = self.model, self.data
         last = np.inf
         for _ in range(blocks):
@@ -428,7 +428,7 @@ class Car(MujocoVehicle):
             self._check_warnings()
             resid = float(np.abs(d.qvel[:6]).max())
             # at rest: the suspension has decayed to the solver floor (~1e-10 on a slope)
-            if resid < 1e-11 or (resid < self.REST_TOL and resid > 0.5 * last):
+            if resid < 1e-11 or (resid < rest_tol and resid > 0.5 * last):
                 break
             last = resid
         return resid
