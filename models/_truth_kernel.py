@@ -258,7 +258,8 @@ def integrate_numpy(t, v, C, t0, lat0, lon0, h0, v0, C0, lat, lon, h, dtheta, dv
         s, c, R_N, re, h_mid = _position_recursion(dt, vN, vW, vU, lat0, lon0, h0, lat, lon, h)
     s2 = s * s
     # rates of [n] relative to inertial space at mid-step
-    wie0, wie2 = _W * c, _W * s
+    wie0 = _W * c                          # (one name a line: benchmarks/mutation.py plants its truth
+    wie2 = _W * s                          # mutants in the kernel's text, which must occur once)
     wen0, wen1, wen2 = -vW / re, vN / (R_N + h_mid), -vW * s / c / re
     w0, w1, w2 = wie0 + wen0, wen1, wie2 + wen2
     # attitude increment: C_b(k-1)b(k) = Cp^T Exp(w_in dt) C_k
@@ -279,7 +280,9 @@ def integrate_numpy(t, v, C, t0, lat0, lon0, h0, v0, C0, lat, lon, h, dtheta, dv
     d = 1.0 - _E2 * s2
     g = _GE * (1.0 + _K * s2) / np.sqrt(d)
     g = g * (1.0 - 2.0 / _A * (1.0 + _F + _M - 2.0 * _F * s2) * h_mid + 3.0 * h_mid * h_mid / (_A * _A))
-    cx, cy, cz = 2.0 * wie0 + wen0, wen1, 2.0 * wie2 + wen2
+    cx = 2.0 * wie0 + wen0
+    cy = wen1
+    cz = 2.0 * wie2 + wen2
     cor0 = cy * vU - cz * vW
     cor1 = cz * vN - cx * vU
     cor2 = cx * vW - cy * vN
