@@ -170,6 +170,7 @@ class GnssAtSea(_FineStrategy):
     uses_earth_rate = True
     heading_sources = ("at_sea",)
     aids_used = ("gnss", "dual_antenna")
+    gyro_misalignment_states = True
     Options = AtSeaOptions
     options: AtSeaOptions
 

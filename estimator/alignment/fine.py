@@ -294,6 +294,10 @@ class FineOptions(MagneticOptions):
     estimate_accel_misalignment: bool = Field(True, description=(
         "carry the accelerometer misalignment as states (six, prior the IMU's imu.accel.misalignment_mrad) "
         "when the IMU has one: under acceleration it reads as a tilt"))
+    estimate_gyro_misalignment: bool | None = Field(None, description=(
+        "carry the gyro misalignment as states (six, prior the IMU's imu.gyro.misalignment_mrad) when the "
+        "IMU has one: a turn of angle A about one axis tilts the other two by m A (default: the strategies "
+        "that follow a moving vehicle, gnss-inmotion, gnss-odometer, auto, gnss-at-sea)"))
     # static windows
     zupt: bool = Field(True, description="zero-velocity and zero-rate updates in static windows")
     zupt_sigma_mps: float = Field(0.01, gt=0.0, description="m/s: zero-velocity update one-sigma")
@@ -319,6 +323,10 @@ class _FineStrategy(Strategy):
     heading_sources: ClassVar[tuple[str, ...]] = ()
     aids_used: ClassVar[tuple[str, ...]] = ()
     nonholonomic: ClassVar[bool] = False
+    #: carry the gyro misalignment states by default (``estimate_gyro_misalignment``): the in-motion
+    #: strategies, whose vehicle turns while the filter runs (multi-position carries the rotation's
+    #: scale factor and misalignment through ``gyro_scale_factor_ppm``)
+    gyro_misalignment_states: ClassVar[bool] = False
     Options = FineOptions
     options: FineOptions
 
@@ -599,6 +607,10 @@ class _FineStrategy(Strategy):
             opt |= {"sg", "sa"}
         if o.estimate_accel_misalignment and e.accel_misalignment_rad > 0:
             opt.add("ma")
+        carry_mg = self.gyro_misalignment_states if o.estimate_gyro_misalignment is None \
+            else o.estimate_gyro_misalignment
+        if carry_mg and e.gyro_misalignment_rad > 0:
+            opt.add("mg")
         if "odometer" in self.aids_used and "odometer" in ctx.sensors and o.estimate_odometer_scale:
             opt.add("ko")
         if "dual_antenna" in self.aids_used and "dual_antenna" in ctx.sensors and o.estimate_mounting:
@@ -617,6 +629,7 @@ class _FineStrategy(Strategy):
             "bg": max(e.gyro_bias_total_rps, 1e-9), "ba": max(e.accel_bias_total_mps2, 1e-7),
             "sg": (100.0 if o.gyro_scale_factor_ppm is None else o.gyro_scale_factor_ppm) * 1e-6,
             "sa": o.accel_scale_factor_ppm * 1e-6, "ma": e.accel_misalignment_rad,
+            "mg": e.gyro_misalignment_rad,
             "ko": self._odometer_sf_sigma(aids), "mnt": self._mounting_sigma(aids),
             "la": o.lever_arm_sigma_m, "mb": self._mag_bias_sigma(aids),
             "gp": gp_sigma,
@@ -1093,6 +1106,7 @@ class GnssInMotion(_FineStrategy):
     requires = ("gnss",)
     heading_sources = ("given", "track")
     aids_used = ("gnss",)
+    gyro_misalignment_states = True
 
 
 @register
@@ -1114,6 +1128,7 @@ class Auto(_FineStrategy):
     name = "auto"
     heading_sources = ("given", "dual_antenna", "gyrocompass", "magnetometer", "track")
     aids_used = ("gnss", "odometer", "dual_antenna", "magnetometer", "dvl")
+    gyro_misalignment_states = True
 
     def __init__(self, ctx: AlignmentContext) -> None:
         super().__init__(ctx)

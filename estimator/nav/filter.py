@@ -21,6 +21,8 @@ name      size  meaning
 ``ma``    6     accelerometer misalignment error (optional): the off-diagonal elements of ``M`` in
                 ``f_measured = (I + M) f`` (the axis misalignment and non-orthogonality), in the order
                 FL, FU, LF, LU, UF, UL (:data:`MA_PAIRS`)
+``mg``    6     gyro misalignment error (optional): likewise for ``w_measured = (I + M_g) w``; a turn
+                of angle A about one body axis tilts the other two by ``m A``
 ========  ====  =================================================================
 
 followed by the auxiliary blocks that measurement models carry (their names, sizes and
@@ -40,7 +42,7 @@ Error dynamics (NWU, first order; Groves ch. 14 / Savage, with our signs)::
     d(pos)/dt = vel
     d(vel)/dt = [f_n x] psi - C_nb (ba + diag(f_b) sa + G(f_b) ma) - [(2 w_ie + w_en) x] vel
                 + [v x] (2 dw_ie + dw_en) + dg
-    d(psi)/dt = -[w_in x] psi + dw_in + C_nb (bg + diag(w_ib) sg)
+    d(psi)/dt = -[w_in x] psi + dw_in + C_nb (bg + diag(w_ib) sg + G(w_ib) mg)
 
 with ``G(f_b) ma = M_err f_b`` (row i: ``sum_j ma_ij f_j``, j != i), ``dw_en = A vel`` (transport-rate error), ``dw_ie`` from the latitude error
 and ``dg_U = 2 g / R pos_U`` (vertical channel).  Gyro and accelerometer
@@ -133,9 +135,9 @@ NIS_PROBABILITY = 0.999
 NIS_RATIO = 2.0
 
 _BASE = (("pos", 3), ("vel", 3), ("att", 3), ("bg", 3), ("ba", 3))
-#: the IMU's optional error blocks (scale factor errors, accelerometer misalignment), in their fixed order
-IMU_OPTIONAL = (("sg", 3), ("sa", 3), ("ma", 6))
-#: (row, column) of ``M`` of each accelerometer misalignment state (``ma``), body FLU
+#: the IMU's optional error blocks (scale factor errors, accelerometer and gyro misalignment), in their fixed order
+IMU_OPTIONAL = (("sg", 3), ("sa", 3), ("ma", 6), ("mg", 6))
+#: (row, column) of ``M`` of each accelerometer (``ma``) and gyro (``mg``) misalignment state, body FLU
 MA_PAIRS = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
 
 
@@ -303,7 +305,7 @@ def _chi2_ppf(p: float, dof: int) -> float:
 
 
 @njit(cache=True)
-def _fill_F(F, lat, h, vN, vW, vU, C, Cdf, Cdw, i_sg, i_sa, i_ma):  # pragma: no cover - numba
+def _fill_F(F, lat, h, vN, vW, vU, C, Cdf, Cdw, i_sg, i_sa, i_ma, i_mg):  # pragma: no cover - numba
     """Fill ``F`` (n, n), zeroed here, with the error dynamics (see the module docstring)."""
     F[:, :] = 0.0
     R_N, R_E = radii_s(lat)
@@ -383,6 +385,16 @@ def _fill_F(F, lat, h, vN, vW, vU, C, Cdf, Cdw, i_sg, i_sa, i_ma):  # pragma: no
             i, j = MA_ROW[k], MA_COL[k]
             for r in range(3):
                 F[3 + r, i_ma + k] = -C[r, i] * fb[j]
+    if i_mg >= 0:
+        # att-mg: C G(w_b) (the gyro's M w_b, as att-sg is C diag(w_b)), the interval's mean w_b likewise
+        wb = np.zeros(3)
+        for c in range(3):
+            for r in range(3):
+                wb[c] += C[r, c] * Cdw[r, c]
+        for k in range(6):
+            i, j = MA_ROW[k], MA_COL[k]
+            for r in range(3):
+                F[6 + r, i_mg + k] = C[r, i] * wb[j]
 
 
 @njit(cache=True)
@@ -442,7 +454,7 @@ _ACC_T, _ACC_CDV, _ACC_CDTH, _ACC_DV, _ACC_DTH = 0, 1, 10, 19, 22
 
 
 @njit(cache=True)
-def _cov_from_acc(lat, h, v, C, acc, P, F, Qc, i_sg, i_sa, i_ma, gm_i, gm_tau, wf):  # pragma: no cover - numba
+def _cov_from_acc(lat, h, v, C, acc, P, F, Qc, i_sg, i_sa, i_ma, i_mg, gm_i, gm_tau, wf):  # pragma: no cover - numba
     """Propagate ``P`` over the accumulated interval (``F`` at the interval's end), reset the sums;
     ``wf`` (6,) receives the interval's mean body rate and specific force.  ``gm_i`` (k,) are the
     indices of the Gauss-Markov states, ``gm_tau`` (k,) their correlation times (s)."""
@@ -450,7 +462,7 @@ def _cov_from_acc(lat, h, v, C, acc, P, F, Qc, i_sg, i_sa, i_ma, gm_i, gm_tau, w
     if T > 0.0:
         Cdf = acc[_ACC_CDV:_ACC_CDV + 9].copy().reshape(3, 3) / T
         Cdw = acc[_ACC_CDTH:_ACC_CDTH + 9].copy().reshape(3, 3) / T
-        _fill_F(F, lat, h, v[0], v[1], v[2], C, Cdf, Cdw, i_sg, i_sa, i_ma)
+        _fill_F(F, lat, h, v[0], v[1], v[2], C, Cdf, Cdw, i_sg, i_sa, i_ma, i_mg)
         for j in range(gm_i.shape[0]):
             F[gm_i[j], gm_i[j]] = -1.0 / gm_tau[j]
         _cov_step(P, F, Qc, T)
@@ -461,9 +473,9 @@ def _cov_from_acc(lat, h, v, C, acc, P, F, Qc, i_sg, i_sa, i_ma, gm_i, gm_tau, w
 
 
 @njit(cache=True)
-def _compensate(t, a_raw, u_raw, t_prev, bg, ba, sg, sa, ma, use_sg, use_sa, use_ma, a,
+def _compensate(t, a_raw, u_raw, t_prev, bg, ba, sg, sa, ma, mg, use_sg, use_sa, use_ma, use_mg, a,
                 u):  # pragma: no cover - numba
-    """Remove the bias (and scale factor, accelerometer misalignment) estimates from raw increments into
+    """Remove the bias (and scale factor, accelerometer and gyro misalignment) estimates from raw increments into
     ``a``, ``u`` (m, 3); False if the times do not increase from ``t_prev``."""
     tp = t_prev
     for k in range(t.shape[0]):
@@ -485,11 +497,16 @@ def _compensate(t, a_raw, u_raw, t_prev, bg, ba, sg, sa, ma, use_sg, use_sa, use
             u[k, 0] = u0 - ma[0] * u1 - ma[1] * u2
             u[k, 1] = u1 - ma[2] * u0 - ma[3] * u2
             u[k, 2] = u2 - ma[4] * u0 - ma[5] * u1
+        if use_mg:  # the gyros' likewise
+            a0, a1, a2 = a[k, 0], a[k, 1], a[k, 2]
+            a[k, 0] = a0 - mg[0] * a1 - mg[1] * a2
+            a[k, 1] = a1 - mg[2] * a0 - mg[3] * a2
+            a[k, 2] = a2 - mg[4] * a0 - mg[5] * a1
     return True
 
 
 @njit(cache=True)
-def _accumulate(t, t_prev, a, u, lat, h, v, C, n_cov, n_acc, acc, P, F, Qc, i_sg, i_sa, i_ma, gm_i, gm_tau,
+def _accumulate(t, t_prev, a, u, lat, h, v, C, n_cov, n_acc, acc, P, F, Qc, i_sg, i_sa, i_ma, i_mg, gm_i, gm_tau,
                 wf):  # pragma: no cover - numba
     """Accumulate the interval sums over a block of compensated increments and the strapdown's
     solution at their ends, and propagate ``P`` at each covariance-interval end.  Returns the
@@ -506,7 +523,7 @@ def _accumulate(t, t_prev, a, u, lat, h, v, C, n_cov, n_acc, acc, P, F, Qc, i_sg
                 acc[_ACC_CDTH + 3 * r + c] += C[k, r, c] * a[k, c]
         n_acc += 1
         if n_acc >= n_cov:
-            _cov_from_acc(lat[k], h[k], v[k], C[k], acc, P, F, Qc, i_sg, i_sa, i_ma, gm_i, gm_tau, wf)
+            _cov_from_acc(lat[k], h[k], v[k], C[k], acc, P, F, Qc, i_sg, i_sa, i_ma, i_mg, gm_i, gm_tau, wf)
             n_acc = 0
     return n_acc
 
@@ -533,6 +550,7 @@ class InsFilter:
     bg, ba : (3,) -- gyro (rad/s) and accelerometer (m/s^2) bias estimates, body FLU
     sg, sa : (3,) -- gyro and accelerometer scale factor error estimates (zero without the states)
     ma : (6,) -- accelerometer misalignment estimates, :data:`MA_PAIRS` order (zero without the states)
+    mg : (6,) -- gyro misalignment estimates, :data:`MA_PAIRS` order (zero without the states)
     aux : dict block name -> (size,) estimate of each auxiliary block of the layout
     omega_ib_b, f_b : (3,) -- mean body rate (rad/s) and specific force (m/s^2) over the last
         covariance interval
@@ -552,6 +570,7 @@ class InsFilter:
         self.sg = np.zeros(3)
         self.sa = np.zeros(3)
         self.ma = np.zeros(6)
+        self.mg = np.zeros(6)
         aux0 = aux0 or {}
         self.aux: dict[str, NDArray] = {
             name: np.broadcast_to(np.asarray(aux0.get(name, 0.0), float), (L.size(name),)).copy() for name in L.aux}
@@ -605,6 +624,7 @@ class InsFilter:
         self._i_sg = L["sg"].start if "sg" in L else -1
         self._i_sa = L["sa"].start if "sa" in L else -1
         self._i_ma = L["ma"].start if "ma" in L else -1
+        self._i_mg = L["mg"].start if "mg" in L else -1
         self._gm_i = np.array(gm_i, dtype=np.int64)
         self._gm_tau = np.array(gm_tau, dtype=float)
 
@@ -645,15 +665,14 @@ class InsFilter:
             raise ValueError(f"increments must have shapes ({m}, 3); got {a_raw.shape}, {u_raw.shape}")
         L = self.layout
         a, u = np.empty((m, 3)), np.empty((m, 3))
-        if not _compensate(t, a_raw, u_raw, self.t_s, self.bg, self.ba, self.sg, self.sa, self.ma, "sg" in L,
-                           "sa" in L, "ma" in L, a, u):
+        if not _compensate(t, a_raw, u_raw, self.t_s, self.bg, self.ba, self.sg, self.sa, self.ma, self.mg,
+                           "sg" in L, "sa" in L, "ma" in L, "mg" in L, a, u):
             raise ValueError(f"increment times must increase from the filter time {self.t_s} s")
         nav = self.sd.process_checked(t, a, u)
         self.P = np.ascontiguousarray(self.P, dtype=float)
         self._n_acc = _accumulate(t, self.t_s, a, u, nav.lat_rad, nav.h_m, nav.v_n, nav.C_nb, self._n_cov,
                                   self._n_acc, self._acc, self.P, self._F, self._Qc_diag, self._i_sg, self._i_sa,
-                                  self._i_ma,
-                                  self._gm_i, self._gm_tau, self._wf)
+                                  self._i_ma, self._i_mg, self._gm_i, self._gm_tau, self._wf)
         self.t_s = float(t[-1])
 
     def flush(self) -> None:
@@ -662,7 +681,8 @@ class InsFilter:
             sd = self.sd
             self.P = np.ascontiguousarray(self.P, dtype=float)
             _cov_from_acc(sd.lat_rad, sd.h_m, sd.v_n.copy(), sd.C_nb.copy(), self._acc, self.P, self._F,
-                          self._Qc_diag, self._i_sg, self._i_sa, self._i_ma, self._gm_i, self._gm_tau, self._wf)
+                          self._Qc_diag, self._i_sg, self._i_sa, self._i_ma, self._i_mg, self._gm_i, self._gm_tau,
+                          self._wf)
             self._n_acc = 0
 
     def dynamics_matrix(self, C_diag_f: NDArray, C_diag_w: NDArray, lat: float, h: float, v: NDArray,
@@ -672,7 +692,7 @@ class InsFilter:
         F = np.zeros((self.n, self.n))
         _fill_F(F, float(lat), float(h), float(v[0]), float(v[1]), float(v[2]), np.ascontiguousarray(C, float),
                 np.ascontiguousarray(C_diag_f, float), np.ascontiguousarray(C_diag_w, float), self._i_sg, self._i_sa,
-                self._i_ma)
+                self._i_ma, self._i_mg)
         return F
 
     # ------------------------------------------------------------------ updates
@@ -830,6 +850,8 @@ class InsFilter:
             self.sa -= dx[L["sa"]]
         if "ma" in L:
             self.ma -= dx[L["ma"]]
+        if "mg" in L:
+            self.mg -= dx[L["mg"]]
         for name, e in self.aux.items():
             e -= dx[L[name]]
 

@@ -403,3 +403,46 @@ def test_accelerometer_misalignment_states_propagate_and_compensate_as_F_says():
     dx[ma] = 1e-4
     knows.correct(dx)
     np.testing.assert_allclose(knows.ma, m - 1e-4)
+
+
+def test_gyro_misalignment_states_are_the_tilt_of_a_turn():
+    """``mg``: ``d(psi)/dt = C G(w_b) mg`` (the module docstring), checked against the strapdown: a
+    body turning at (0.05, -0.03, 0.17) rad/s for 0.1 s under a gyro misalignment M (w_meas = (I + M) w)
+    leaves a filter that does not know M with ``psi = -C M w T``, which the F column predicts; a filter
+    that knows M follows the truth; the correction removes the estimated error."""
+    from alignlab.estimator.nav.filter import MA_PAIRS
+    from alignlab.models.rotations import dcm_to_rotvec
+
+    C0 = euler_to_dcm(math.radians(10.0), math.radians(-5.0), math.radians(30.0))
+    m = np.array([0.8e-3, -0.5e-3, 0.3e-3, 1.1e-3, -0.9e-3, 0.6e-3])
+    M = np.zeros((3, 3))
+    for k, (i, j) in enumerate(MA_PAIRS):
+        M[i, j] = m[k]
+    w_b = np.array([0.05, -0.03, 0.17])
+    n = int(0.1 * RATE)
+    t = np.arange(1, n + 1) / RATE
+    a = np.tile(w_b / RATE, (n, 1))
+    u = np.tile(C0.T @ np.array([0.0, 0.0, 9.8]) / RATE, (n, 1))
+    truth = Strapdown(NavState(0.0, LAT, 0.0, 0.0, np.zeros(3), C0)).process(t, a, u).C_nb[-1]
+    layout = StateLayout({"mg"})
+    sig = {"pos": 1.0, "vel": 0.1, "att": 1e-3, "bg": 1e-6, "ba": 1e-3, "mg": 1e-3}
+    blind = _filter(C0, sig, layout)
+    blind.propagate(t, a @ (np.eye(3) + M).T, u)
+    psi = dcm_to_rotvec(truth @ blind.nav.C_nb.T)
+    C_mid = Strapdown(NavState(0.0, LAT, 0.0, 0.0, np.zeros(3), C0)).process(t[:n // 2], a[:n // 2], u[:n // 2]).C_nb[-1]
+    G = np.zeros((3, 6))
+    for k, (i, j) in enumerate(MA_PAIRS):
+        G[i, k] = w_b[j]
+    Fm = blind.dynamics_matrix(np.zeros((3, 3)), C_mid @ np.diag(w_b), LAT, 0.0, np.zeros(3), C_mid)
+    mg = layout["mg"]
+    np.testing.assert_allclose(Fm[6:9, mg], C_mid @ G, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(psi, Fm[6:9, mg] @ (-m) * t[-1], rtol=0.02, atol=2e-9)
+    assert np.linalg.norm(psi) > 1e-5                       # 20 urad: the test sees a sign error
+    knows = _filter(C0, sig, layout)
+    knows.mg[:] = m
+    knows.propagate(t, a @ (np.eye(3) + M).T, u)
+    assert np.linalg.norm(dcm_to_rotvec(truth @ knows.nav.C_nb.T)) < 1e-2 * np.linalg.norm(psi)
+    dx = np.zeros(knows.n)
+    dx[mg] = 1e-4
+    knows.correct(dx)
+    np.testing.assert_allclose(knows.mg, m - 1e-4)
