@@ -44,7 +44,7 @@ from alignlab.estimator.alignment.fine import MAX_START_HEADING_SIGMA_DEG, FineO
 from alignlab.estimator.alignment.strategies import AlignmentContext, Estimate, register
 from alignlab.estimator.nav.kernels import inertial_integrals_kernel
 from alignlab.models.earth import OMEGA_IE, earth_rate_n, normal_gravity, transport_rate_n
-from alignlab.models.rotations import dcm_to_euler, euler_to_dcm, rotvec_to_dcm
+from alignlab.models.rotations import dcm_to_euler, euler_to_dcm, rotvec_to_dcm, skew
 
 _NAN = float("nan")
 
@@ -219,6 +219,35 @@ class GnssAtSea(_FineStrategy):
         if T >= self.options.at_sea_coarse_s and math.degrees(sh) < MAX_START_HEADING_SIGMA_DEG:
             self._heading_source = "at_sea"
             self._start_filter(C, max(sh, math.radians(0.01)), max(tilt, math.radians(0.05)), v, s_v, aids)
+
+    def _start_filter(self, C_nb, s_heading, s_tilt, v_n, s_v, aids) -> None:
+        """Start the filter (the fine strategies' start) with the covariance of the start position.
+
+        The IMU's start position is the antenna fix less the lever arm turned by the START attitude,
+        ``p_0 = p_fix - C_nb l``, so its error holds the attitude error: ``dp_0 = n - [C l x] psi (- C dl)``
+        (``z = dp + [C l x] psi + C dl`` is the position update's model).  Without that correlation the first
+        fixes, which agree with the start by construction, read as a heading measurement through the lever
+        arm: with RTK (0.02 m) and the ship's 42 m mast the heading sigma fell from 0.51 to 0.095 deg within
+        5 s of the start while the coarse stage's 0.25 deg error stayed (heading NRMS 5.0 over 10 draws).
+        """
+        super()._start_filter(C_nb, s_heading, s_tilt, v_n, s_v, aids)
+        f, g = self.filter, self._last_gnss
+        if f is None or g is None or not np.any(np.asarray(g.valid, bool)):
+            return
+        L, P = f.layout, f.P
+        p, a = L["pos"], L["att"]
+        S = skew(C_nb @ np.asarray(g.lever_arm_b, float))
+        J = [(a, -S)]
+        if "la" in L:
+            J.append((L["la"], -np.asarray(C_nb, float)))
+        # dp_0 = n + sum_j J_j dx_j over the states j it depends on (uncorrelated before): its covariance and
+        # cross-covariances
+        for j, Jj in J:
+            for k, Jk in J:
+                P[p, p] += Jj @ P[j, k] @ Jk.T
+        for j, _ in J:
+            P[p, j] = sum(Jk @ P[k, j] for k, Jk in J)
+            P[j, p] = P[p, j].T
 
     def estimate(self) -> Estimate:
         if self.filter is not None:

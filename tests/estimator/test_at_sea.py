@@ -88,3 +88,28 @@ def test_marine_benchmark_cases_are_valid_scenarios():
     tl = {"t_s": [1.0, 2.0, 3.0, 4.0], "heading_sigma_deg": [5.0, 0.9, 1.2, 0.05]}
     assert mod.time_to(tl, 1.0) == 4.0 and mod.time_to(tl, 0.1) == 4.0
     assert mod.time_to({"t_s": [1.0, 2.0], "heading_sigma_deg": [2.0, 0.5]}, 1.0) == 2.0
+
+
+def test_the_start_position_carries_the_heading_error_through_the_mast_lever_arm():
+    """The ship's RTK antenna is 42 m from the IMU (aft mast, IMU amidships): the filter's start position is the
+    fix less the lever arm turned by the coarse attitude, so the first fixes agree with it by construction and
+    hold no heading information.  Without that correlation in the start covariance the heading sigma fell from
+    0.51 to 0.095 deg within 5 s of the start while the coarse stage's 0.25 deg error stayed (heading NRMS 5.0 in
+    benchmarks/marine.py); with it, the sigma after 5 s is the start's (within 10 %)."""
+    sc = make_scenario(
+        duration_s=130.0, site={"lat_deg": LAT_DEG, "lon_deg": -4.5, "height_m": 0.0},
+        vehicle={"kind": "boat", "hull": "ship", "heading_deg": 30.0, "sea_state": 2, "wave_from_deg": 90.0,
+                 "engine": False},
+        manoeuvre=[{"hold_s": 130.0}], imu={"grade": "navigation", "rate_hz": 100},
+        gnss={"preset": "rtk", "rate_hz": 5}, strategy={"method": "gnss-at-sea", "at_sea_coarse_s": 120.0},
+        simulation={"physics_hz": 200.0})
+    run = Run(sc)
+    res = run.run()
+    start = run.last_estimate.extra["filter_start_s"]
+    assert 120.0 <= start < 124.0, start
+    tl = res["timeline"]
+    before = max(i for i, t in enumerate(tl["t_s"]) if t <= start)
+    s0, s5 = tl["heading_sigma_deg"][before], tl["heading_sigma_deg"][before + 6]
+    assert tl["t_s"][before + 6] - start >= 5.0
+    assert s5 > 0.9 * s0, (s0, s5)
+    assert abs(res["final"]["heading_error_deg"]) < 3.0 * res["final"]["heading_sigma_deg"], res["final"]
