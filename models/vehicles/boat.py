@@ -75,10 +75,10 @@ import dataclasses
 import math
 
 import mujoco
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from alignlab.models import jit
 from alignlab.models.errors import ConfigError
 from alignlab.models.vehicles import disturbances as dist
 from alignlab.models.vehicles import hulls, waves
@@ -176,7 +176,7 @@ N_LINES, N_FENDERS = 2, 2
 X_CREW, X_WAKE = 2, 4
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _boat_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - compiled
     """Buoyancy, damping, hydrodynamics, rudder, wind and mooring on the hull (body 1)."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix_rows(qpos[3], qpos[4], qpos[5], qpos[6])
@@ -459,7 +459,7 @@ def _boat_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
 
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _run_boat(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, dt, P, W, X):  # pragma: no cover
     """:func:`~alignlab.models.vehicles.base._run_steps_forced` with :func:`_boat_forces` (cached on disk)."""
     _hold_equalities(u, eq_active)

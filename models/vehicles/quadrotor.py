@@ -54,11 +54,11 @@ from __future__ import annotations
 import math
 
 import mujoco
-import numba
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
+from alignlab.models import jit
 from alignlab.models.errors import ConfigError, SimulationError
 from alignlab.models.vehicles import disturbances as dist
 from alignlab.models.vehicles.base import (
@@ -106,7 +106,7 @@ QD_FIMB, QD_FBP, QD_NH, QD_TAU, QD_DT, QD_BPS, QD_PS, QD_SIZE = 72, 73, 74, 75, 
 X_ATT, X_RATE, X_POS, X_VEL, X_THR, X_COLS = 3, 6, 9, 12, 15, 19
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _quad_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - compiled
     """Flight controller (writes the rotor controls 0..3) and wind drag (xfrc of body 1)."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix_rows(qpos[3], qpos[4], qpos[5], qpos[6])
@@ -207,7 +207,7 @@ def _quad_forces(t, qpos, qvel, ctrl, P, W, x, xfrc):  # pragma: no cover - comp
         _rotor_lines(P, D, ctrl, x, xfrc, t0, t1, t2, t3, t4, t5, t6, t7, t8)
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _rotor_lines(P, D, ctrl, x, xfrc, r00, r01, r02, r10, r11, r12, r20, r21, r22):  # pragma: no cover - compiled
     """Per-motor lines and frame modes (:data:`~.disturbances.QUAD_PRESETS`): each rotor's speed from its lagged
     thrust, the imbalance force rotating at the shaft rate in the rotor plane, the blade-pass thrust ripple
@@ -259,7 +259,7 @@ def _rotor_lines(P, D, ctrl, x, xfrc, r00, r01, r02, r10, r11, r12, r20, r21, r2
 
 
 
-@numba.njit(nogil=True, cache=True)
+@jit.njit(nogil=True, cache=True)
 def _run_quad(m_addr, d_addr, U, u, ctrl, eq_active, qpos, qvel, xfrc, out, t0, dt, P, W, X):  # pragma: no cover
     """:func:`~alignlab.models.vehicles.base._run_steps_forced` with :func:`_quad_forces` (cached on disk)."""
     _hold_equalities(u, eq_active)
