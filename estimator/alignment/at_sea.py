@@ -41,6 +41,7 @@ import numpy as np
 from pydantic import Field
 
 from alignlab.estimator.alignment.fine import MAX_START_HEADING_SIGMA_DEG, FineOptions, _FineStrategy
+from alignlab.estimator.alignment.motion import HEADING_INVALID_RAD
 from alignlab.estimator.alignment.strategies import AlignmentContext, Estimate, register
 from alignlab.estimator.nav.kernels import inertial_integrals_kernel
 from alignlab.models.earth import OMEGA_IE, earth_rate_n, normal_gravity, transport_rate_n
@@ -143,8 +144,13 @@ class VelocityAidedCoarse:
         """(tilt, heading) one-sigma (rad) after the window (module docstring)."""
         e = self.ctx.imu_errors
         T = max(self.duration_s, 1e-3)
+        # the gyros carry the body frame over the window (C_b0b): a bias eps turns it by eps t, the Wahba fit
+        # takes out the mean (eps T / 2), the end keeps the rest; the ARW's random walk over T with it.
+        # Without them an industrial IMU ended a 200 s window 3 deg off in roll at a 0.13 deg sigma
+        # (population seed 1 member 151)
         tilt = math.sqrt((e.accel_bias_total_mps2 / self.g) ** 2 + (self.sigma_v / (self.g * T)) ** 2
-                         + e.accel_misalignment_rad**2)
+                         + e.accel_misalignment_rad**2 + (0.5 * e.gyro_bias_total_rps * T) ** 2
+                         + e.gyro_arw_rpss**2 * T)
         wh = OMEGA_IE * math.cos(self.ctx.lat_rad)
         terms = [e.gyro_bias_total_rps / wh, e.gyro_arw_rpss / math.sqrt(T) / wh * math.sqrt(12.0),
                  abs(math.tan(self.ctx.lat_rad)) * tilt,
@@ -222,11 +228,21 @@ class GnssAtSea(_FineStrategy):
 
     def estimate(self) -> Estimate:
         if self.filter is not None:
+            self.clear_warning("north")  # an early, short window's verdict: the filter started since
             return super().estimate()
         C = self.sea.attitude()
         if C is None:
             return Estimate(self._t, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, extra={"phase": "coarse", "rejected": 0})
         roll, pitch, heading = (float(x) for x in dcm_to_euler(C))
         tilt, sh = self.sea.sigmas()
+        if sh > HEADING_INVALID_RAD:
+            # the Wahba solve finds roll, pitch and heading together: with no heading its tilt is the
+            # best fit of a wrong frame too (population seed 1: three boats whose industrial or consumer
+            # gyros could not find North, roll and pitch 6-23 sigma off)
+            self.warn("north", f"cannot find North at sea: heading sigma {math.degrees(sh):.3g} deg after "
+                      f"{self.sea.duration_s:.0f} s (gyro bias {math.degrees(self.ctx.imu_errors.gyro_bias_total_rps) * 3600:.3g}"
+                      " deg/h); roll and pitch come from the same solve", invalid=True)
+        else:
+            self.clear_warning("north")
         return Estimate(self._t, roll, pitch, heading % (2 * math.pi), tilt, tilt, sh,
                         extra={"phase": "coarse", "rejected": 0})

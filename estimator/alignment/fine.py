@@ -96,6 +96,12 @@ PRIOR_INFLATION = 5.0
 REINIT_REFUSALS = 25
 #: one-sigma of the velocity (m/s) after a re-initialisation (GNSS track, DVL or odometer)
 REINIT_VELOCITY_SIGMA_MPS = 0.5
+#: refused updates of one aiding sensor (more than accepted) that make the result invalid
+REFUSED_INVALID_MIN = 50
+#: the filter's own constraints (not an aiding sensor): their refusals are the gate doing its job
+CONSTRAINT_KINDS = ("zupt", "zaru", "nhc")
+#: the static updates whose NIS warnings do not invalidate (see :meth:`_FineStrategy._consistency_verdict`)
+STATIC_KINDS = ("zupt", "zaru", "still-vertical-rate")
 #: correlation time of the in-run biases (s) when neither the options nor the IMU model give one
 DEFAULT_BIAS_CORR_TIME_S = 1000.0
 
@@ -879,11 +885,33 @@ class _FineStrategy(Strategy):
         # they do not invalidate the result: a re-initialised filter has recovered, and its sigma says so
         for k, w in enumerate(f.warnings):
             self.warn(f"filter-{k}", w)
+        self._consistency_verdict(f, rej)
         return Estimate(nav.t_s, roll, pitch, heading, float(sig[0]), float(sig[1]), float(sig[2]),
                         C_nb=nav.C_nb, v_n=nav.v_n, lat_rad=nav.lat_rad, lon_rad=nav.lon_rad, h_m=nav.h_m,
                         velocity_sigma_mps=float(np.sqrt(np.trace(f.P[f.layout["vel"], f.layout["vel"]]))),
                         position_sigma_m=float(np.sqrt(np.trace(f.P[f.layout["pos"], f.layout["pos"]]))),
                         extra=extra)
+
+
+    def _consistency_verdict(self, f: InsFilter, rejected: Mapping[str, int]) -> None:
+        """The filter's own consistency makes the verdict: a filter whose innovations were over its
+        NIS bound (:attr:`InsFilter.inconsistent`: its covariance did not cover its errors over a
+        whole window of one kind) or that refused more updates of an aiding sensor than it
+        accepted (at least :data:`REFUSED_INVALID_MIN`) has a model that does not hold on these
+        data, and its sigma says nothing: the result is invalid (``filter-inconsistent``,
+        ``filter-refused``).  The static updates (:data:`STATIC_KINDS`) only warn: the zero-rate
+        windows that follow a rotation are over their bound in the reference multi-position runs
+        (``car-multi-position``), whose sigmas are honest.  Population seed 1 (300 members): 12 of the 36 valid results beyond
+        6 sigma carried such a warning and were still called valid."""
+        bad = {k: n for k, n in f.inconsistent.items() if k not in STATIC_KINDS}
+        if bad:
+            kinds = ", ".join(f"{k} x{n}" for k, n in sorted(bad.items()))
+            self.warn("filter-inconsistent", f"filter inconsistent (NIS over its bound: {kinds}): its sigma is "
+                      "not trustworthy", invalid=True)
+        for kind, n in sorted(rejected.items()):
+            ok = f.updates.get(kind, 0)
+            if kind not in CONSTRAINT_KINDS and n >= REFUSED_INVALID_MIN and n > ok:
+                self.warn(f"filter-refused-{kind}", f"{n} {kind} updates refused, {ok} accepted", invalid=True)
 
 
 @dataclass(frozen=True)

@@ -573,6 +573,8 @@ class InsFilter:
         self.innovation_count = 0
         #: consistency warnings and re-initialisations, one short line each (see the module docstring)
         self.warnings: list[str] = []
+        #: consistency warnings by measurement kind (the NIS window over its bound), counted
+        self.inconsistent: dict[str, int] = {}
         self._nis_win: dict[str, deque] = {}
         self._nis_since_warning: dict[str, int] = {}
         self._refused_run: dict[str, int] = {}
@@ -687,6 +689,7 @@ class InsFilter:
         n = sum(w[1] for w in win)
         hi = max(float(chi2.ppf(NIS_PROBABILITY, n)), NIS_RATIO * n)
         if total > hi:
+            self.inconsistent[kind] = self.inconsistent.get(kind, 0) + 1
             self.warnings.append(f"{kind} inconsistent at t={self.t_s:.0f} s: NIS {total:.0f} over the last "
                                  f"{len(win)} updates, expected {n} (bound {hi:.0f})")
             self._nis_since_warning[kind] = 0

@@ -1,0 +1,25 @@
+"""The fine filter's own consistency makes the verdict (issue 14): inconsistent means invalid.
+
+Population seed 1 member 240 (``gnss-odometer``, industrial car at 72 N, accelerating): the NIS
+monitor warned that the non-holonomic constraint's innovations were over their bound, yet the
+result was valid with the pitch 7.9 sigma off (0.144 deg at 0.018 deg).  12 of the 36 valid results
+beyond 6 sigma of the first 300 members carried such a warning.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from alignlab.envs.run.runner import Run
+from alignlab.envs.scenario.schema import validate_scenario
+from alignlab.envs.tools.population_sampler import population_scenario
+
+
+@pytest.mark.slow
+def test_inconsistent_filter_is_invalid_with_the_cause():
+    r = Run(validate_scenario(population_scenario(1, 240)))
+    f = r.run()["final"]
+    print(f"\nmember 240: pitch {f['pitch_error_deg']:.3g} at {f['pitch_sigma_deg']:.3g} deg; {f['warnings']}")
+    assert any("inconsistent at t=" in w for w in f["warnings"])
+    assert f["valid"] is False
+    assert any(w.startswith("filter inconsistent (NIS over its bound: nhc") for w in f["warnings"])
