@@ -865,6 +865,13 @@ class _FineStrategy(Strategy):
             elif self._coarse is not None and not self._moved:
                 est = self._coarse.estimate()
                 heading, sh = est.heading_rad, est.heading_sigma_rad
+            if self._moved:
+                # the filter never started and the vehicle moved: the level is re-estimated on every
+                # stretch the static detector passes, a steady turn or cruise among them, where the
+                # centripetal acceleration reads as a tilt (population seed 1 member 116: auto on a car
+                # with no aid, roll 2.6 deg off at a 0.003 deg sigma after a turn)
+                self.warn("no-filter", "filter never started: the vehicle moved before a heading source was "
+                          "ready; the level comes from windows in motion", invalid=True)
             return Estimate(self._t, roll, pitch, heading, s, s, sh,
                             extra={"phase": "coarse", "rejected": 0})
         roll, pitch, heading, sig = f.attitude()

@@ -23,3 +23,16 @@ def test_inconsistent_filter_is_invalid_with_the_cause():
     assert any("inconsistent at t=" in w for w in f["warnings"])
     assert f["valid"] is False
     assert any(w.startswith("filter inconsistent (NIS over its bound: nhc") for w in f["warnings"])
+
+
+@pytest.mark.slow
+def test_filter_that_never_started_on_a_moving_vehicle_is_invalid():
+    # population seed 1 member 116: auto, navigation-grade car, no aid, a 5 s hold (coarse_s 4 s: the
+    # gyrocompass is not within 2 deg yet), then it drives and turns; the level was re-estimated in the
+    # steady turn and the roll ended 2.6 deg off at a 0.003 deg sigma, valid
+    r = Run(validate_scenario(population_scenario(1, 116)))
+    f = r.run()["final"]
+    print(f"\nmember 116: roll {f['roll_error_deg']:.3g} at {f['roll_sigma_deg']:.3g} deg; {f['warnings']}")
+    assert r.last_estimate.extra["phase"] == "coarse"
+    assert f["valid"] is False
+    assert any(w.startswith("filter never started: the vehicle moved") for w in f["warnings"])
