@@ -359,9 +359,10 @@ class FreeInertial(Strategy):
 
     with ``b`` the repeatability and instability combined; and the attitude error that the gyro
     scale factor ``s``, its asymmetry ``a`` and the misalignment ``m`` turn a rotation into:
-    ``sqrt(s^2 + (a/2)^2 + 2 m^2) |Theta|``, ``Theta_i`` the angle turned about body axis ``i``
-    (summed over the blocks of about 1 s, so that the noise does not add up), in the tilt's
-    velocity and position terms too.  Without it a navigation-grade car that turned 180 deg ended
+    about body axis ``j`` (roll: forward, pitch: left, heading: up) ``sqrt((s^2 + (a/2)^2) Theta_j^2
+    + m^2 sum_{i != j} Theta_i^2)``, ``Theta_i`` the angle turned about body axis ``i`` (summed over
+    the blocks of about 1 s, so that the noise does not add up); their norm in the tilt's velocity
+    and position terms.  Without it a navigation-grade car that turned 180 deg ended
     0.0013 deg off at a 3.5e-5 deg sigma (population seed 1 member 206, 36 sigma).
     """
 
@@ -390,17 +391,27 @@ class FreeInertial(Strategy):
                       + 2.0 * e.gyro_misalignment_rad**2)
         return k * float(np.linalg.norm(self._turned_b))
 
+    def rotation_attitude_sigmas_b(self) -> np.ndarray:
+        """The same per body axis (3,) rad, FLU: about axis ``j`` the scale factor's ``s Theta_j`` and the
+        misalignment's ``m Theta_i`` of the rotations about the two other axes (a turn about the vertical
+        leaves ``s Theta`` in heading but only ``m Theta`` in roll and pitch)."""
+        e = self.ctx.imu_errors
+        ks2 = e.gyro_scale_factor**2 + (0.5 * e.gyro_scale_factor_asymmetry) ** 2
+        th2 = self._turned_b**2
+        return np.sqrt(ks2 * th2 + e.gyro_misalignment_rad**2 * (th2.sum() - th2))
+
     def estimate(self) -> Estimate:
         s = self._sd.state
         e = self.ctx.imu_errors
         t = s.t_s - self._t0
         bg, ba = e.gyro_bias_total_rps, e.accel_bias_total_mps2
         rot = self.rotation_attitude_sigma()
-        att = math.sqrt((bg * t) ** 2 + e.gyro_arw_rpss**2 * t + rot**2)
+        att0 = (bg * t) ** 2 + e.gyro_arw_rpss**2 * t
+        s_r, s_p, s_h = (math.sqrt(att0 + float(x) ** 2) for x in self.rotation_attitude_sigmas_b())
         vel = math.sqrt((ba * t) ** 2 + (self._g * bg * t * t / 2) ** 2 + e.accel_vrw_mpsps**2 * t
                         + (self._g * rot * t) ** 2)
         pos = math.sqrt((ba * t * t / 2) ** 2 + (self._g * bg * t**3 / 6) ** 2 + e.accel_vrw_mpsps**2 * t**3 / 3
                         + (self._g * rot * t * t / 2) ** 2)
         roll, pitch, heading = (float(x) for x in dcm_to_euler(s.C_nb))
-        return Estimate(s.t_s, roll, pitch, heading, att, att, att, C_nb=s.C_nb, v_n=s.v_n, lat_rad=s.lat_rad,
+        return Estimate(s.t_s, roll, pitch, heading, s_r, s_p, s_h, C_nb=s.C_nb, v_n=s.v_n, lat_rad=s.lat_rad,
                         lon_rad=s.lon_rad, h_m=s.h_m, velocity_sigma_mps=vel, position_sigma_m=pos)

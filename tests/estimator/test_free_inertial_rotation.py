@@ -32,5 +32,8 @@ def test_free_inertial_sigma_has_the_scale_factor_times_the_angle_turned():
     assert abs(math.degrees(rot) - SF_PPM * 1e-6 * 180.0) < 0.05 * SF_PPM * 1e-6 * 180.0
     print(f"\nfree-inertial after a half turn: heading error {f['heading_error_deg']:.4f} deg, "
           f"sigma {f['heading_sigma_deg']:.4f} deg (rotation term {math.degrees(rot):.4f} deg)")
-    assert f["heading_sigma_deg"] >= math.degrees(rot)
+    s_b = strat.rotation_attitude_sigmas_b()
+    assert f["heading_sigma_deg"] >= math.degrees(s_b[2]) > 0.95 * math.degrees(rot)
+    # no misalignment: roll and pitch keep only the small rotations about the forward and left axes
+    assert f["roll_sigma_deg"] < 0.2 * f["heading_sigma_deg"] and f["pitch_sigma_deg"] < 0.2 * f["heading_sigma_deg"]
     assert abs(f["heading_error_deg"]) < 3.0 * f["heading_sigma_deg"]
