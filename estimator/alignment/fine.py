@@ -874,6 +874,7 @@ class _FineStrategy(Strategy):
                           "ready; the level comes from windows in motion", invalid=True)
             return Estimate(self._t, roll, pitch, heading, s, s, sh,
                             extra={"phase": "coarse", "rejected": 0})
+        self.clear_warning("no-filter")  # an earlier block's verdict, before the filter started (from the track)
         roll, pitch, heading, sig = f.attitude()
         nav = f.nav
         rej = f.rejection_summary()

@@ -36,3 +36,13 @@ def test_filter_that_never_started_on_a_moving_vehicle_is_invalid():
     assert r.last_estimate.extra["phase"] == "coarse"
     assert f["valid"] is False
     assert any(w.startswith("filter never started: the vehicle moved") for w in f["warnings"])
+
+
+@pytest.mark.slow
+def test_filter_started_from_the_track_after_moving_stays_valid():
+    # the no-filter verdict of the blocks before a track start is dropped once the filter runs
+    # (population seed 1 member 92: gnss-odometer, 1.8 sigma at most, was flagged invalid by it)
+    r = Run(validate_scenario(population_scenario(1, 92)))
+    f = r.run()["final"]
+    assert r.last_estimate.extra["phase"] == "fine"
+    assert not any(w.startswith("filter never started") for w in f["warnings"])
