@@ -37,9 +37,18 @@ from alignlab.estimator.alignment.motion import (
     Motion,
     MotionMonitor,
     judge_static,
+    sway_sigmas,
     transport_heading_rad,
 )
-from alignlab.estimator.alignment.strategies import AlignmentContext, Estimate, Strategy, StrategyOptions, register
+from alignlab.estimator.alignment.strategies import (
+    ARW_FLOOR_RPSS,
+    VRW_FLOOR_MPSPS,
+    AlignmentContext,
+    Estimate,
+    Strategy,
+    StrategyOptions,
+    register,
+)
 from alignlab.estimator.nav.kernels import inertial_integrals_kernel
 from alignlab.estimator.nav.strapdown import as_increments
 from alignlab.models.earth import OMEGA_IE, earth_rate_n, normal_gravity
@@ -104,13 +113,6 @@ def analytic_c_nb(f_b: NDArray, omega_b: NDArray) -> NDArray:
     return np.stack([north, west, up])
 
 
-#: floors of the white noises in the static sigmas, the filter's (estimator/nav/filter.py, GYRO_ARW_FLOOR_RPSS
-#: and ACCEL_VRW_FLOOR_MPSPS: a tenth of the catalog's best grade, so no real IMU reaches them; repeated here so
-#: that a coarse strategy does not load the filter): what they stand for is the truth's own discretisation and
-#: rounding.  A zero-noise model (grade ``ideal``) otherwise claims an exact answer, a zero sigma on an error
-#: that is not zero (population seed 1 members 29 and 100, ``inertial-frame``: 3e-6 deg and 5e-8 deg at 0)
-ARW_FLOOR_RPSS = 3e-5 * math.pi / 180.0 / 60.0  # 3e-5 deg/sqrt(h)
-VRW_FLOOR_MPSPS = 0.5e-6 * 9.80665  # 0.5 ug/sqrt(Hz)
 
 
 def _tilt_sigma(ctx: AlignmentContext, duration_s: float, g: float) -> float:
@@ -133,7 +135,8 @@ def _gyro_heading_terms(ctx: AlignmentContext, duration_s: float, g: float, k_ar
 
 
 def judge_heading(strategy: Strategy, m: Motion, terms: list[float], tilt_rad: float,
-                  uses_rotation: bool = True, tilt_change: bool = False) -> list[float]:
+                  uses_rotation: bool = True, tilt_change: bool = False,
+                  west_b: NDArray | None = None) -> list[float]:
     """The heading one-sigma terms (rad) of an Earth-rate method with the window's motion added, and the
     verdict on the heading recorded on ``strategy``.
 
@@ -147,7 +150,11 @@ def judge_heading(strategy: Strategy, m: Motion, terms: list[float], tilt_rad: f
     (:attr:`Motion.level_moving`: occupants, loads, wind, each tilt well below the rotation floor), the change
     of the level between the start and the end of the window (:attr:`Motion.tilt_change_rad`) is a mean rate
     ``change / T`` read as Earth rate; the term ``hypot(change, its noise) / (T Omega cos L)``
-    (docs/disturbances.md).
+    (docs/disturbances.md).  ``west_b`` (the method's West axis in body axes, analytic gyrocompassing): when the
+    level sways (:attr:`Motion.sway_rad`), its change between the start and the end of the window about that
+    axis, ``sqrt(2)`` times the sway's RMS about it (:attr:`Motion.sway_cov_rad2`), is a mean rate about West
+    read as Earth rate: the term ``sqrt(2) sigma_W / (T Omega cos L)`` (population seed 1 member 1789, a
+    drifting boat rocking 0.12 deg RMS: heading 6 deg off at a sigma of 1 deg).
     """
     ctx = strategy.ctx
     wh = OMEGA_IE * math.cos(ctx.lat_rad)
@@ -162,6 +169,14 @@ def judge_heading(strategy: Strategy, m: Motion, terms: list[float], tilt_rad: f
                       f"{math.degrees(term):.2g} deg in the sigma")
     else:
         strategy.clear_warning("tilt-change")
+    sw2 = float(west_b @ m.sway_cov_rad2 @ west_b) if west_b is not None and m.sway_cov_rad2 is not None else 0.0
+    if sw2 > 0.0 and max(m.sway_rad) > 0.0 and m.duration_s > 0:
+        term = math.sqrt(2.0 * sw2) / m.duration_s / wh
+        out.append(term)
+        strategy.warn("sway-rate", f"level swaying {math.degrees(math.sqrt(sw2)):.2g} deg RMS about West: its change "
+                      f"over the window reads as Earth rate, heading term {math.degrees(term):.2g} deg in the sigma")
+    else:
+        strategy.clear_warning("sway-rate")
     if tilt_rad > 0:
         out.append(abs(math.tan(ctx.lat_rad)) * tilt_rad)
     tr = transport_heading_rad(ctx, m.north_speed_mps)
@@ -244,9 +259,10 @@ class Level(_StaticStrategy):
         if m.duration_s <= 0:
             return Estimate(m.t_s, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN)
         roll, pitch = level_from_f(m.f_b)
-        s = math.hypot(_tilt_sigma(self.ctx, m.duration_s, self._g),
-                       judge_static(self, self._motion.motion(), self._g))
-        return Estimate(m.t_s, roll, pitch, _NAN, s, s, _NAN, extra={"f_b_mean_mps2": m.f_b.copy()})
+        mo = self._motion.motion()
+        s = math.hypot(_tilt_sigma(self.ctx, m.duration_s, self._g), judge_static(self, mo, self._g))
+        sr, sp = sway_sigmas(self, mo, s)
+        return Estimate(m.t_s, roll, pitch, _NAN, sr, sp, _NAN, extra={"f_b_mean_mps2": m.f_b.copy()})
 
 
 @register
@@ -271,10 +287,11 @@ class Gyrocompass(_StaticStrategy):
         mo = self._motion.motion()
         tilt = judge_static(self, mo, self._g)
         s = math.hypot(_tilt_sigma(self.ctx, m.duration_s, self._g), tilt)
-        terms = judge_heading(self, mo, _gyro_heading_terms(self.ctx, m.duration_s, self._g), tilt,
-                              tilt_change=True)
+        sr, sp = sway_sigmas(self, mo, s)
+        terms = judge_heading(self, mo, _gyro_heading_terms(self.ctx, m.duration_s, self._g),
+                              math.hypot(tilt, mo.sway_tilt_rad), tilt_change=True, west_b=C[1])
         sh = math.sqrt(sum(x * x for x in terms))
-        return Estimate(m.t_s, roll, pitch, heading, s, s, sh, C_nb=C,
+        return Estimate(m.t_s, roll, pitch, heading, sr, sp, sh, C_nb=C,
                         extra={"f_b_mean_mps2": m.f_b.copy(), "omega_b_mean_rps": m.omega_b.copy()})
 
 

@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from alignlab.estimator.alignment.coarse import level_from_f
-from alignlab.estimator.alignment.motion import TILT_INVALID_RAD, MotionMonitor, judge_static
+from alignlab.estimator.alignment.motion import TILT_INVALID_RAD, MotionMonitor, judge_static, sway_sigmas
 from alignlab.estimator.alignment.strategies import AlignmentContext, Estimate, Strategy, StrategyOptions, register
 from alignlab.estimator.nav.kernels import inertial_integrals_kernel
 from alignlab.estimator.nav.strapdown import as_increments
@@ -159,9 +159,10 @@ class _AidedStrategy(Strategy):
             # the end is known to the scatter of a mean over the last TILT_END_S, not to the window's noise
             # (population seed 1 member 184, a drifting boat: roll 0.024 deg off at 0.004 deg, 5.9 sigma)
             s = math.hypot(s, mo.tilt_change_sigma_rad / math.sqrt(2.0))
+        sr, sp = sway_sigmas(self, mo, s, end_turned=True)
         if math.isfinite(heading):
             heading = heading % TWO_PI
-        return Estimate(self.level.t_s, roll, pitch, heading, s, s, heading_sigma, extra=extra)
+        return Estimate(self.level.t_s, roll, pitch, heading, sr, sp, heading_sigma, extra=extra)
 
 
 @register

@@ -14,7 +14,11 @@ it averages and measures what contradicts that, on the data alone:
 * **speed**: the largest GNSS horizontal speed or odometer speed in the window, and a drift the
   scenario declares (``AlignmentContext.drift_velocity_nw_mps``: a floating vehicle moves with the
   current, invisible to the IMU); its gyrocompass effect is Eq. 18-21, the transport rate
-  ``v_N / R`` read as an East gyro bias: heading error ``v_N / (R Omega cos L)``.
+  ``v_N / R`` read as an East gyro bias: heading error ``v_N / (R Omega cos L)``; without an aid, the
+  speed the accelerometers integrate (a vehicle that drives off and stops again);
+* **sway and vibration**: the level the gyros see move about its trend (a rocking hull), and what the
+  rotation within each block does to the mean specific force (an engine's vibration locked to the blocks,
+  sculling): a static method's mean level is not the level at the end of its window.
 
 Thresholds (documented in the README): a rotation above :data:`ROTATION_INVALID_RAD`, a speed
 measured above :data:`SPEED_INVALID_MPS` or a tilt effect above :data:`TILT_INVALID_RAD` make the
@@ -51,6 +55,19 @@ TILT_END_S = 10.0
 LEVEL_FLOOR_MPS2 = 1e-4
 #: rad -- a heading sigma beyond this is no heading: the static method cannot find North
 HEADING_INVALID_RAD = math.radians(30.0)
+#: the sway counts only when its variance exceeds this many times what the gyro noise alone leaves (so a still
+#: window of a noisy IMU keeps its sigma; an ideal IMU has no noise and any measured sway counts)
+SWAY_NOISE_FACTOR = 4.0
+#: s -- the integrated horizontal specific force is smoothed over this before its largest value is taken (a hull's
+#: orbital velocity in the waves is no speed; a car that drives off is)
+INERTIAL_SPEED_SMOOTH_S = 10.0
+#: blocks needed for a sway measure (a linear fit and a variance over them)
+SWAY_MIN_BLOCKS = 8
+#: rad -- the level resolution of a static method on simulated data (3e-5 deg): with an error-free IMU
+#: (grade ``ideal``) the first-order turnings and what the 1 s blocks cannot resolve (a hovering quadrotor's
+#: blade pass above the IMU's Nyquist rate) leave up to 2e-5 deg (population seed 1 members 786 and 862,
+#: dual-antenna: 1.8e-5 deg at a sigma of 7e-7 deg); a strategic-grade IMU's level sigma is 20 times this
+LEVEL_RESOLUTION_RAD = math.radians(3e-5)
 
 
 @dataclass(frozen=True)
@@ -73,6 +90,35 @@ class Motion:
     level_moving : the block-to-block scatter exceeds 3 times what the accelerometer noise explains (the level
         moves: occupants, wind; a vehicle that is still, or shakes only at frequencies that 1 s blocks average
         out, does not)
+    sway_rad : rad, (about body x, about body y) -- the RMS over the window of the attitude the gyros integrate,
+        about its linear trend (the Earth rate and a steady drift), horizontal part, less what the gyro noise
+        alone leaves (``ARW^2 T / 15``, the mean square of a random walk about its fitted line), 0 unless the
+        variance exceeds :data:`SWAY_NOISE_FACTOR` times that.  A static method averages the level over the
+        window while the truth is the level at its end: a rocking hull or a swaying car is off by the sway at
+        that instant, whose one-sigma size is this RMS (population seed 1: members 396, 741 and 541, a drifting
+        boat with a navigation-grade IMU, roll 0.03-0.09 deg off at a sigma of 0.004 deg; 1496 and 1515, an ideal
+        IMU in a parked car, 0.002 deg off at 3e-6 deg)
+    end_phase_rad : rad, (roll, pitch) -- the level at the blocks' ends against their mean level, from the gyros:
+        the mean over the blocks of the first part of :func:`_block_vibration` over g (lateral -> roll, forward ->
+        pitch), 0 unless beyond 3 standard errors of its scatter over the blocks.  A vibration locked to the
+        blocks (an engine idling at a whole number of Hz: every block ends at the same phase) leaves a steady
+        offset between the mean level, which Eq. 2-4 give, and the level at the end, which the block-end
+        :attr:`sway_rad` cannot see (population seed 1 member 1496, an ideal IMU in an idling parked car: a
+        steady 0.00185 deg roll error at a sigma of 3e-6 deg); it holds the sculling too
+    sculling_rad : rad, (roll, pitch) -- the correlation part (sculling: a body that rolls and sways in phase
+        reads a steady horizontal specific force in its own axes that is no tilt), what is left for a levelling
+        that turns its mean vertical to the end's attitude (:class:`~alignlab.estimator.alignment.heading._Levelling`;
+        member 1010: 1.6e-5 deg)
+    inertial_speed_mps, inertial_speed_allowed_mps : m/s -- the largest speed over the window that the
+        accelerometers integrate (the horizontal specific force about its mean, less the share of the tilts the
+        gyros see, ``-r x f``, and of a steady tilt rate, the change between the window's ends as a ramp,
+        integrated and smoothed over :data:`INERTIAL_SPEED_SMOOTH_S`: a vehicle that drives off and stops again,
+        which no aid may report), and what the accelerometer noise and bias drift allow,
+        ``3 VRW sqrt(T) + 1.5 b_instability T``.  A constant drift (a current) is invisible to it
+    sway_cov_rad2 : rad^2, (3, 3) body axes -- the covariance of the integrated attitude about its linear trend
+        (horizontal part) less the gyro noise's share (``ARW^2 T / 15`` on the diagonal), from which
+        :attr:`sway_rad` is taken; an analytic gyrocompass projects it on its East axis: the sway's change
+        between the window's start and end, ``sqrt(2)`` times its RMS, is a mean rate ``/ T`` read as Earth rate
     """
 
     duration_s: float
@@ -87,6 +133,18 @@ class Motion:
     tilt_change_rad: float = 0.0
     tilt_change_sigma_rad: float = 0.0
     level_moving: bool = False
+    sway_rad: tuple[float, float] = (0.0, 0.0)
+    sway_cov_rad2: np.ndarray | None = None
+    end_phase_rad: tuple[float, float] = (0.0, 0.0)
+    sculling_rad: tuple[float, float] = (0.0, 0.0)
+    inertial_speed_mps: float = 0.0
+    inertial_speed_allowed_mps: float = math.inf
+
+    @property
+    def sway_tilt_rad(self) -> float:
+        """The sway and the end-phase vibration as one tilt (rad): the RMS of their two horizontal axes (an East
+        tilt for Eq. 35)."""
+        return math.sqrt(0.5 * sum(x * x for x in self.sway_rad + self.end_phase_rad))
 
     @property
     def rotated(self) -> bool:
@@ -112,6 +170,7 @@ class MotionMonitor:
         self._w: list[np.ndarray] = []
         self._f: list[np.ndarray] = []
         self._dt: list[float] = []
+        self._scul: list[np.ndarray] = []  # per block: _block_vibration
         self._t = math.nan
         self._dt0 = 1.0 / ctx.imu_rate_hz
         self.speed_mps = 0.0
@@ -130,6 +189,7 @@ class MotionMonitor:
                 self._w.append(a.sum(axis=0) / dt)
                 self._f.append(u.sum(axis=0) / dt)
                 self._dt.append(dt)
+                self._scul.append(_block_vibration(t - t_prev, a, u, dt))
             self._t = float(t[-1])
         g = aids.get("gnss")
         if g is not None and len(g.t_s) and getattr(g, "v_n", None) is not None:
@@ -194,8 +254,70 @@ class MotionMonitor:
             tc_sigma = math.sqrt(2.0 / n_end) * sig_blk / g
             noise = math.sqrt(2.0) * e.accel_vrw_mpsps / math.sqrt(float(np.median(dt)))
             moving = sig_blk > 3.0 * noise + 3.0 * e.accel_bias_instability_mps2 + LEVEL_FLOOR_MPS2
+        end_phase, sculling = self._vibration(up, float(np.linalg.norm(fm)), dt)
+        v_in, v_allowed = self._inertial_speed(dev_h, cum, tk, dt, fm, up)
         return Motion(T, rot, rot_allowed, a_rms, a_allowed, self.speed_mps, self.speed_source, north, declared,
-                      tc, tc_sigma, moving)
+                      tc, tc_sigma, moving, *self._sway(cum, tk, dt, up, T), end_phase, sculling, v_in, v_allowed)
+
+    def _vibration(self, up: np.ndarray, g: float, dt: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:
+        """:attr:`Motion.end_phase_rad` and :attr:`Motion.sculling_rad`: the mean over the blocks of each
+        part of :func:`_block_vibration`, horizontal, over g (lateral -> roll, forward -> pitch), each axis 0
+        unless the mean is beyond 3 standard errors of the blocks' scatter (the gyro and accelerometer noise
+        alone averages out; a vibration locked to the blocks does not)."""
+        B = np.asarray(self._scul)
+        if len(B) < SWAY_MIN_BLOCKS:
+            return (0.0, 0.0), (0.0, 0.0)
+        out = []
+        for part in (B[:, :3], B[:, 3:6]):
+            h = part - np.outer(part @ up, up)
+            mean = np.average(h, axis=0, weights=dt)
+            se = np.sqrt(np.average((h - mean) ** 2, axis=0, weights=dt) / (len(h) - 1))
+            out.append(tuple(float(abs(mean[i]) / g) if abs(mean[i]) > 3.0 * se[i] else 0.0 for i in (1, 0)))
+        return out[0], out[1]
+
+    def _inertial_speed(self, dev_h: np.ndarray, cum: np.ndarray, tk: np.ndarray, dt: np.ndarray, fm: np.ndarray,
+                        up: np.ndarray) -> tuple[float, float]:
+        """:attr:`Motion.inertial_speed_mps` and its allowance."""
+        if len(dt) < SWAY_MIN_BLOCKS:
+            return 0.0, math.inf
+        A = np.column_stack([np.ones_like(tk), tk])
+        coef = np.linalg.lstsq(A, cum, rcond=None)[0]
+        r = cum - A @ coef
+        mid = 0.5 * (np.vstack([-coef[0], r[:-1]]) + r)   # the attitude at each block's middle about the trend
+        a = dev_h + np.cross(mid, fm)                         # less the tilt's share, -r x f
+        a = a - np.outer(a @ up, up)
+        # a steady tilt rate is in the gyros' trend with the Earth rate, so not in r: the change of the level
+        # between the window's first and last TILT_END_S (a vehicle that drives off and stops has none) is
+        # taken out as a ramp
+        n_end = int(np.searchsorted(tk, TILT_END_S))
+        if n_end >= 2 and len(dt) >= 4 * n_end:
+            t_mid = tk - 0.5 * dt
+            slope = (a[-n_end:].mean(axis=0) - a[:n_end].mean(axis=0)) / (t_mid[-n_end:].mean() - t_mid[:n_end].mean())
+            a = a - np.outer(t_mid - np.average(t_mid, weights=dt), slope)
+        V = np.cumsum(a * dt[:, None], axis=0)
+        n = max(1, int(round(INERTIAL_SPEED_SMOOTH_S / float(np.median(dt)))))
+        if len(V) > n:
+            k = np.ones(n) / n
+            V = np.stack([np.convolve(V[:, i], k, mode="valid") for i in range(3)], axis=1)
+        T = float(dt.sum())
+        e = self.ctx.imu_errors
+        allowed = 3.0 * e.accel_vrw_mpsps * math.sqrt(T) + 1.5 * e.accel_bias_instability_mps2 * T
+        return float(np.max(np.linalg.norm(V, axis=1))), allowed
+
+    def _sway(self, cum: np.ndarray, tk: np.ndarray, dt: np.ndarray, up: np.ndarray,
+              T: float) -> tuple[tuple[float, float], np.ndarray | None]:
+        """:attr:`Motion.sway_rad` and :attr:`Motion.sway_cov_rad2` from the integrated rates at the block ends
+        ``cum`` (rad, body axes)."""
+        if len(dt) < SWAY_MIN_BLOCKS:
+            return (0.0, 0.0), None
+        A = np.column_stack([np.ones_like(tk), tk])
+        r = cum - A @ np.linalg.lstsq(A, cum, rcond=None)[0]
+        r = r - np.outer(r @ up, up)
+        cov = (r * dt[:, None]).T @ r / float(dt.sum())
+        noise = self.ctx.imu_errors.gyro_arw_rpss ** 2 * T / 15.0
+        var = np.diag(cov)[:2]
+        s = np.where(var > SWAY_NOISE_FACTOR * noise, np.sqrt(np.maximum(var - noise, 0.0)), 0.0)
+        return (float(s[0]), float(s[1])), cov - noise * np.eye(3)
 
 
 def transport_heading_rad(ctx: AlignmentContext, north_speed_mps: float) -> float:
@@ -221,8 +343,12 @@ def judge_static(strategy: Strategy, m: Motion, g_mps2: float, uses_rotation: bo
                       invalid=m.rotation_rad > max(ROTATION_INVALID_RAD, m.rotation_allowed_rad))
     else:
         strategy.clear_warning("rotation")
+    v_in = m.inertial_speed_mps - m.inertial_speed_allowed_mps
     if m.speed_mps > SPEED_INVALID_MPS:
         strategy.warn("speed", f"vehicle moved: {m.speed_mps:.2g} m/s {m.speed_source} speed", invalid=True)
+    elif uses_rotation and v_in > SPEED_INVALID_MPS:
+        strategy.warn("speed", f"vehicle moved: {m.inertial_speed_mps:.2g} m/s integrated from the accelerometers "
+                      f"(allowed {m.inertial_speed_allowed_mps:.2g})", invalid=True)
     else:
         strategy.clear_warning("speed")
     tilt = 0.0
@@ -234,3 +360,40 @@ def judge_static(strategy: Strategy, m: Motion, g_mps2: float, uses_rotation: bo
     else:
         strategy.clear_warning("acceleration")
     return tilt
+
+
+def sway_sigmas(strategy: Strategy, m: Motion, tilt_sigma_rad: float, end_turned: bool = False) -> tuple[float, float]:
+    """Roll and pitch one-sigma (rad) of a static level: ``tilt_sigma_rad`` with the window's sway
+    (:attr:`Motion.sway_rad`, about body x and y) and vibration (:attr:`Motion.end_phase_rad`, or
+    :attr:`Motion.sculling_rad` when the method turns its mean vertical to the end's attitude, ``end_turned``)
+    and the resolution :data:`LEVEL_RESOLUTION_RAD` in quadrature, and a ``sway`` / ``vibration`` warning when
+    either is larger than the rest of the sigma (the level the method averages is not the level at the end)."""
+    sx, sy = m.sway_rad
+    rx, ry = m.sculling_rad if end_turned else m.end_phase_rad
+    if max(sx, sy) > tilt_sigma_rad:
+        strategy.warn("sway", f"level swaying: {math.degrees(sx):.2g} / {math.degrees(sy):.2g} deg RMS about "
+                      f"the roll / pitch axes (gyros), in the roll / pitch sigma")
+    else:
+        strategy.clear_warning("sway")
+    if max(rx, ry) > tilt_sigma_rad:
+        strategy.warn("vibration", f"vibration: {math.degrees(rx):.2g} / {math.degrees(ry):.2g} deg of roll / pitch "
+                      f"between the mean level and the level at the end (gyros x accelerometers), in the sigma")
+    else:
+        strategy.clear_warning("vibration")
+    s2 = tilt_sigma_rad**2 + LEVEL_RESOLUTION_RAD**2
+    return math.sqrt(s2 + sx * sx + rx * rx), math.sqrt(s2 + sy * sy + ry * ry)
+
+
+def _block_vibration(tau: np.ndarray, a: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+    """What the body's rotation within one block does to its mean specific force (m/s^2, body axes), shape (6,):
+    ``sum_j theta_j x dv_j / dt`` (the specific force in the axes of the block's end less its mean in the moving
+    axes) and its correlation part ``sum_j (theta_j - mean theta) x (dv_j - mean dv) / dt`` (sculling: what
+    remains once the mean attitude is turned to the end's).  ``theta_j``: the attitude at the middle of sample j
+    integrated from the block's start, less the block's mean rate times the time (the Earth rate, a steady turn:
+    zero at both ends of the block); ``tau``: the samples' end times from the block's start (s)."""
+    th_end = a.sum(axis=0)
+    mid = tau - 0.5 * np.diff(np.concatenate(([0.0], tau)))
+    th = np.cumsum(a, axis=0) - 0.5 * a - np.outer(mid / dt, th_end)
+    total = np.cross(th, u).sum(axis=0) / dt
+    corr = np.cross(th - th.mean(axis=0), u - u.mean(axis=0)).sum(axis=0) / dt
+    return np.concatenate([total, corr])

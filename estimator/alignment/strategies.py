@@ -42,6 +42,15 @@ from alignlab.models.earth import HEADING_LAT_LIMIT_DEG, normal_gravity
 from alignlab.models.errors import ConfigError
 from alignlab.models.rotations import dcm_to_euler, rotvec_to_dcm
 
+#: floors of the white noises in the static sigmas (coarse.py) and ``free-inertial``'s, the filter's
+#: (estimator/nav/filter.py, GYRO_ARW_FLOOR_RPSS and ACCEL_VRW_FLOOR_MPSPS: a tenth of the catalog's best grade, so
+#: no real IMU reaches them; repeated here so that a coarse strategy does not load the filter): what they stand for
+#: is the truth's own discretisation and rounding.  A zero-noise model (grade ``ideal``) otherwise claims an exact answer, a zero sigma on an error
+#: that is not zero (population seed 1 members 29 and 100, ``inertial-frame``: 3e-6 deg and 5e-8 deg at 0;
+#: ``free-inertial``, members 475, 670, 1017, 1025, 1091, 1505, 1913: 5e-8 to 5e-7 deg at 0)
+ARW_FLOOR_RPSS = 3e-5 * math.pi / 180.0 / 60.0  # 3e-5 deg/sqrt(h)
+VRW_FLOOR_MPSPS = 0.5e-6 * 9.80665  # 0.5 ug/sqrt(Hz)
+
 #: modules that define strategies; imported by :func:`get_strategy` / :func:`available`
 _MODULES: tuple[str, ...] = ("alignlab.estimator.alignment.strategies", "alignlab.estimator.alignment.coarse", "alignlab.estimator.alignment.heading",
                              "alignlab.estimator.alignment.fine", "alignlab.estimator.alignment.at_sea")
@@ -360,7 +369,8 @@ class FreeInertial(Strategy):
     that ignores the Schuler feedback (so it is conservative beyond a few
     minutes, when the true tilt error is bounded by the Schuler oscillation):
 
-    * attitude: ``sqrt((b_g t)^2 + ARW^2 t)``;
+    * attitude: ``sqrt((b_g t)^2 + ARW^2 t)``, the white noises at least :data:`ARW_FLOOR_RPSS` and
+      :data:`VRW_FLOOR_MPSPS` (an error-free IMU still leaves the strapdown's own discretisation);
     * velocity: ``sqrt((b_a t)^2 + (g b_g t^2 / 2)^2 + VRW^2 t)``;
     * position: ``sqrt((b_a t^2 / 2)^2 + (g b_g t^3 / 6)^2 + VRW^2 t^3 / 3)``;
 
@@ -435,7 +445,8 @@ class FreeInertial(Strategy):
         t = s.t_s - self._t0
         bg, ba = e.gyro_bias_total_rps, e.accel_bias_total_mps2
         rot = self.rotation_attitude_sigma()
-        att0 = (bg * t) ** 2 + e.gyro_arw_rpss**2 * t
+        arw, vrw = max(e.gyro_arw_rpss, ARW_FLOOR_RPSS), max(e.accel_vrw_mpsps, VRW_FLOOR_MPSPS)
+        att0 = (bg * t) ** 2 + arw**2 * t
         # the rotation term in roll, pitch and heading: the navigation-frame covariance through the Euler angles'
         # Jacobian at the end (numerical: a small rotation of [n] about each axis)
         eps = 1e-7
@@ -449,9 +460,9 @@ class FreeInertial(Strategy):
         J /= eps
         var_rot = np.diag(J @ self.rotation_attitude_cov_n() @ J.T)
         s_r, s_p, s_h = (math.sqrt(att0 + float(x)) for x in var_rot)
-        vel = math.sqrt((ba * t) ** 2 + (self._g * bg * t * t / 2) ** 2 + e.accel_vrw_mpsps**2 * t
+        vel = math.sqrt((ba * t) ** 2 + (self._g * bg * t * t / 2) ** 2 + vrw**2 * t
                         + (self._g * rot * t) ** 2)
-        pos = math.sqrt((ba * t * t / 2) ** 2 + (self._g * bg * t**3 / 6) ** 2 + e.accel_vrw_mpsps**2 * t**3 / 3
+        pos = math.sqrt((ba * t * t / 2) ** 2 + (self._g * bg * t**3 / 6) ** 2 + vrw**2 * t**3 / 3
                         + (self._g * rot * t * t / 2) ** 2)
         roll, pitch, heading = (float(x) for x in dcm_to_euler(s.C_nb))
         return Estimate(s.t_s, roll, pitch, heading, s_r, s_p, s_h, C_nb=s.C_nb, v_n=s.v_n, lat_rad=s.lat_rad,

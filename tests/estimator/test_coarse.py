@@ -14,7 +14,9 @@ import pytest
 
 from alignlab.estimator.alignment.coarse import K_ARW, K_VRW
 from alignlab.estimator.alignment.strategies import (
+    ARW_FLOOR_RPSS,
     STRATEGIES,
+    VRW_FLOOR_MPSPS,
     AlignmentContext,
     Estimate,
     ImuErrorModel,
@@ -144,8 +146,8 @@ def test_level_sees_the_accelerometer_misalignment_and_its_sigma_counts_it(lat_d
     s0 = run("level", lat, stationary(lat, 10.0), errors=err).roll_sigma_rad
     s1 = run("level", lat, stationary(lat, 10.0),
              errors=dataclasses.replace(err, accel_misalignment_rad=b / g)).roll_sigma_rad
-    assert s0 == pytest.approx(b / g, rel=1e-5)  # (the white-noise floors of a zero-noise model: ~5e-6)
-    assert s1 == pytest.approx(math.sqrt(2.0) * b / g, rel=1e-5)
+    assert s0 == pytest.approx(b / g, rel=1e-4)  # (the white-noise floors and the level resolution: ~6e-5)
+    assert s1 == pytest.approx(math.sqrt(2.0) * b / g, rel=1e-4)
 
 
 # ---------------------------------------------------------------- gyrocompass (Eq. 11-16)
@@ -322,7 +324,24 @@ def test_free_inertial_stays_at_truth_when_stationary(lat_deg):
     e = s.estimate()
     assert e.t_s == pytest.approx(60.0)
     assert abs(dpsi(e)) < 1e-10 and abs(e.roll_rad - ROLL) < 1e-10 and np.abs(e.v_n).max() < 1e-9
-    assert e.heading_sigma_rad == pytest.approx(0.01 * DPH_TO_RPS * 60.0, rel=1e-9)
-    assert e.velocity_sigma_mps == pytest.approx(math.hypot(0.05 * MG_TO_MPS2 * 60,
-                                                            earth.normal_gravity(lat, 0) * 0.01 * DPH_TO_RPS * 1800),
-                                                 rel=1e-6)
+    # the white noises at their floors (an error-free IMU still leaves the strapdown's discretisation)
+    assert e.heading_sigma_rad == pytest.approx(math.hypot(0.01 * DPH_TO_RPS * 60.0, ARW_FLOOR_RPSS * math.sqrt(60.0)),
+                                                rel=1e-9)
+    assert e.velocity_sigma_mps == pytest.approx(math.sqrt((0.05 * MG_TO_MPS2 * 60) ** 2 + VRW_FLOOR_MPSPS**2 * 60
+                                                           + (earth.normal_gravity(lat, 0) * 0.01 * DPH_TO_RPS * 1800)
+                                                           ** 2), rel=1e-6)
+
+
+def test_free_inertial_with_an_ideal_imu_keeps_a_floor():
+    """Grade ``ideal``: the sigmas are the floors' random walks, not 0 (population seed 1 members 475, 670,
+    1017, 1025, 1091, 1505, 1913: 5e-8 to 5e-7 deg of attitude error at a sigma of exactly 0)."""
+    lat = math.radians(45.0)
+    t, a, u = stationary(lat, 60.0)
+    ctx = AlignmentContext(lat, 0.0, 0.0, RATE, NO_ERRORS, {}, initial_state=NavState(0.0, lat, 0.0, 0.0,
+                                                                                       np.zeros(3), C0))
+    s = get_strategy("free-inertial")(ctx)
+    s.process(SimpleNamespace(t_s=t, dtheta_b=a, dv_b=u), {})
+    e = s.estimate()
+    for sig in (e.roll_sigma_rad, e.pitch_sigma_rad, e.heading_sigma_rad):
+        assert sig == pytest.approx(ARW_FLOOR_RPSS * math.sqrt(60.0), rel=1e-6)
+    assert e.velocity_sigma_mps == pytest.approx(VRW_FLOOR_MPSPS * math.sqrt(60.0), rel=1e-6)
