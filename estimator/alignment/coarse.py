@@ -285,7 +285,7 @@ class Gyrocompass(_StaticStrategy):
         C = analytic_c_nb(m.f_b, m.omega_b)
         roll, pitch, heading = (float(x) for x in dcm_to_euler(C))
         mo = self._motion.motion()
-        tilt = judge_static(self, mo, self._g)
+        tilt = judge_static(self, mo, self._g, inertial_speed=True)
         s = math.hypot(_tilt_sigma(self.ctx, m.duration_s, self._g), tilt)
         sr, sp = sway_sigmas(self, mo, s)
         terms = judge_heading(self, mo, _gyro_heading_terms(self.ctx, m.duration_s, self._g),

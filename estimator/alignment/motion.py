@@ -326,7 +326,8 @@ def transport_heading_rad(ctx: AlignmentContext, north_speed_mps: float) -> floa
     return abs(north_speed_mps) / ((float(R_n) + ctx.h_m) * OMEGA_IE * math.cos(ctx.lat_rad))
 
 
-def judge_static(strategy: Strategy, m: Motion, g_mps2: float, uses_rotation: bool = True) -> float:
+def judge_static(strategy: Strategy, m: Motion, g_mps2: float, uses_rotation: bool = True,
+                 inertial_speed: bool = False) -> float:
     """Record the warnings of a static window's motion on ``strategy``; the tilt effect (rad, one sigma)
     to add in quadrature to roll and pitch (0 when the scatter is within its allowance).
 
@@ -336,6 +337,10 @@ def judge_static(strategy: Strategy, m: Motion, g_mps2: float, uses_rotation: bo
     m : the window's motion (:meth:`MotionMonitor.motion`)
     g_mps2 : m/s^2 -- gravity at the site
     uses_rotation : False for a method that compensates rotations with the gyros (``inertial-frame``)
+    inertial_speed : without a speed aid, judge the speed the accelerometers integrate
+        (:attr:`Motion.inertial_speed_mps`) as a measured one: a method whose answer the speed itself spoils
+        (an analytic gyrocompass: the transport rate and the rotation of a vehicle driving, Eq. 18-21), not one
+        that only needs no acceleration at the end (a level, a magnetometer heading)
     """
     if uses_rotation and m.rotated:
         strategy.warn("rotation", f"rotation in window: {math.degrees(m.rotation_rad):.3g} deg "
@@ -346,7 +351,7 @@ def judge_static(strategy: Strategy, m: Motion, g_mps2: float, uses_rotation: bo
     v_in = m.inertial_speed_mps - m.inertial_speed_allowed_mps
     if m.speed_mps > SPEED_INVALID_MPS:
         strategy.warn("speed", f"vehicle moved: {m.speed_mps:.2g} m/s {m.speed_source} speed", invalid=True)
-    elif uses_rotation and v_in > SPEED_INVALID_MPS:
+    elif inertial_speed and v_in > SPEED_INVALID_MPS:
         strategy.warn("speed", f"vehicle moved: {m.inertial_speed_mps:.2g} m/s integrated from the accelerometers "
                       f"(allowed {m.inertial_speed_allowed_mps:.2g})", invalid=True)
     else:

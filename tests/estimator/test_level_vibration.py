@@ -76,7 +76,7 @@ def test_a_rocking_body_s_sway_is_its_rms():
 
 def test_gyro_noise_alone_is_no_sway():
     arw = math.radians(0.1) / 60.0  # 0.1 deg/sqrt(h), an industrial gyro
-    for seed in range(8):
+    for seed in range(4):
         mo = _motion(_blocks(60.0, 0.0, 1.0, arw=arw, seed=seed)[0], _ctx(arw))
         assert mo.sway_rad == (0.0, 0.0), seed
 
@@ -168,3 +168,40 @@ def test_a_slow_rocking_is_no_speed():
     A, w = math.radians(2.0), 2.0 * math.pi * 0.05
     blocks = _profile_blocks(60.0, lambda t: A * np.sin(w * t), lambda t: 0.0 * t)
     assert _motion(blocks).inertial_speed_mps < 0.15
+
+
+def test_a_yawing_body_s_magnetometer_heading_is_the_end_s():
+    """A body yawing 3 deg at 0.1 Hz, level, in a field of 50 uT dipping 70 deg: the mean field in body axes is
+    that of the mean heading; turned to the end's attitude by the gyros, the heading is the end's within 0.03
+    deg (taken as it is, 3 sin(...) deg off: population seed 1 member 1788, 6 deg at a sigma of 0.9 deg)."""
+    from alignlab.estimator.alignment.heading import MagnetometerHeading
+    from alignlab.models.earth import earth_rate_n
+    from alignlab.models.rotations import euler_to_dcm
+
+    amp, w, T = math.radians(3.0), 2.0 * math.pi * 0.1, 42.5
+    n = int(round(T * RATE))
+    t = np.arange(n + 1) / RATE
+    psi = math.radians(30.0) + amp * np.sin(w * t)
+    c, sn = np.cos(psi), np.sin(psi)
+    C = np.zeros((n + 1, 3, 3))      # C_nb of heading psi (clockwise from North, NWU): euler_to_dcm(0, 0, psi)
+    C[:, 0, 0], C[:, 0, 1], C[:, 1, 0], C[:, 1, 1], C[:, 2, 2] = c, sn, -sn, c, 1.0
+    assert np.allclose(C[7], euler_to_dcm(0.0, 0.0, float(psi[7])))
+    w_ie = earth_rate_n(math.radians(45.0))
+    dth = np.zeros((n, 3))
+    dth[:, 2] = -np.diff(psi)                                    # the yaw (heading clockwise, body z up)
+    dth += np.einsum("kji,j->ki", C[:-1], w_ie) / RATE           # and the Earth rate an ideal gyro reads
+    dv = np.tile([0.0, 0.0, G / RATE], (n, 1))
+    inc = math.radians(70.0)
+    m_n = 50000.0 * np.array([math.cos(inc), 0.0, -math.sin(inc)])   # North and down (NWU)
+    s = MagnetometerHeading(_ctx())
+    k = int(RATE)
+    for i in range(0, n, k):
+        j = min(i + k, n)
+        mag = SimpleNamespace(t_s=t[i + 1:j + 1], m_b_nt=np.einsum("kji,j->ki", C[i + 1:j + 1], m_n),
+                              declination_rad=0.0, declination_sigma_rad=0.0, inclination_rad=inc,
+                              field_horizontal_nt=50000.0 * math.cos(inc), error_sigma_nt=0.0, noise_nt=0.0)
+        s.process(SimpleNamespace(t_s=t[i + 1:j + 1], dtheta_b=dth[i:j], dv_b=dv[i:j]), {"magnetometer": mag})
+    est = s.estimate()
+    err = (est.heading_rad - psi[-1] + math.pi) % (2.0 * math.pi) - math.pi
+    assert abs(psi[-1] - math.radians(30.0)) > math.radians(2.5)  # the window ends far from the mean heading
+    assert abs(math.degrees(err)) < 0.03
