@@ -96,12 +96,17 @@ class _Levelling:
             return np.zeros(3)
         k_mean = 0.5 * (n + 1)
         theta_mean = self.sum_theta / n
-        if rate_b is not None:
-            slope = np.asarray(rate_b, float) / self.ctx.imu_rate_hz
-        else:
-            skk = n * (n * n - 1) / 12.0                     # sum (k - k_mean)^2
-            slope = (self.sum_k_theta - k_mean * self.sum_theta) / skk
+        slope = (np.asarray(rate_b, float) / self.ctx.imu_rate_hz if rate_b is not None
+                 else self.fitted_rate_b() / self.ctx.imu_rate_hz)
         return self.theta - theta_mean - slope * (n - k_mean)
+
+    def fitted_rate_b(self) -> NDArray:
+        """rad/s -- the gyros' least-squares mean rate over the window (body axes)."""
+        n = self.n
+        if n < 2:
+            return np.zeros(3)
+        skk = n * (n * n - 1) / 12.0                     # sum (k - k_mean)^2
+        return (self.sum_k_theta - 0.5 * (n + 1) * self.sum_theta) / skk * self.ctx.imu_rate_hz
 
     def angles(self, rate_b: NDArray | None = None) -> tuple[float, float, float]:
         """roll, pitch (rad) at the end of the window and their one-sigma (rad, per axis).
@@ -176,7 +181,9 @@ class _AidedStrategy(Strategy):
             # the end is known to the scatter of a mean over the last TILT_END_S, not to the window's noise
             # (population seed 1 member 184, a drifting boat: roll 0.024 deg off at 0.004 deg, 5.9 sigma)
             s = math.hypot(s, mo.tilt_change_sigma_rad / math.sqrt(2.0))
-        sr, sp = sway_sigmas(self, mo, s, end_turned=True)
+        # the sway is turned out of the level by the end rotation; with the gyros' fitted mean rate only as far as
+        # the fit does not take a part of it for Earth rate (the magnetometer's second pass takes the Earth rate)
+        sr, sp = sway_sigmas(self, mo, s, end_turned=True, sway=self._trend_rate_b is None)
         if math.isfinite(heading):
             heading = heading % TWO_PI
         return Estimate(self.level.t_s, roll, pitch, heading, sr, sp, heading_sigma, extra=extra)
@@ -222,8 +229,8 @@ class MagnetometerHeading(_AidedStrategy):
         # the mean field is that of the mean attitude over the window: turned to the attitude at the end by the
         # gyros, as the mean vertical is (population seed 1 member 1788, a drifting boat yawing 4 deg in its
         # window: heading 6 deg off at a sigma of 0.9 deg); twice: with the gyros' fitted mean rate, then with
-        # the Earth rate in the body axes of that first heading (a sway that does not average out over the
-        # window is then not taken for Earth rate)
+        # the Earth rate in the body axes of that first heading and no more of the fitted rate than a gyro bias
+        # may be (a sway that does not average out over the window is then not taken for Earth rate)
         D = float(b.declination_rad)
         for _ in range(2):
             m = self.sum_m / self.n
@@ -231,7 +238,13 @@ class MagnetometerHeading(_AidedStrategy):
             u = euler_to_dcm(roll, pitch, 0.0) @ m
             psi_m = math.atan2(u[1], u[0])
             C_nb = euler_to_dcm(roll, pitch, psi_m + D if self.correct else psi_m)
-            self._trend_rate_b = C_nb.T @ earth_rate_n(self.ctx.lat_rad)
+            w_e = C_nb.T @ earth_rate_n(self.ctx.lat_rad)
+            # the fitted rate less the Earth rate is the gyro bias, as far as the bias may be (3 sigma): beyond
+            # that it is the sway's
+            d = self.level.fitted_rate_b() - w_e
+            lim = 3.0 * self.ctx.imu_errors.gyro_bias_total_rps
+            nd = float(np.linalg.norm(d))
+            self._trend_rate_b = w_e + (d if nd <= lim else d * (lim / nd))
             roll, pitch, s_tilt = self.level.angles(self._trend_rate_b)
         H = float(b.field_horizontal_nt)
         var = (b.error_sigma_nt**2 + b.noise_nt**2 / self.n) / H**2

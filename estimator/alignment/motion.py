@@ -8,7 +8,7 @@ it averages and measures what contradicts that, on the data alone:
   over the window, beyond what the Earth rate and the gyro errors explain,
   ``(Omega + 3 b_g) t + 5 ARW sqrt(t)`` plus :data:`ROTATION_FLOOR_RAD` (sway);
 * **specific-force scatter**: the RMS over the blocks (about 1 s) of the horizontal part of
-  ``f_k - mean(f)``, beyond what the accelerometer errors and a vehicle's vibration explain,
+  ``f_k - mean(f)`` less the tilts the gyros see (a rocking hull's level is the sway's, below), beyond what the accelerometer errors and a vehicle's vibration explain,
   ``3 VRW / sqrt(dt_k) + 3 b_ai`` plus :data:`ACCEL_FLOOR_MPS2`; its tilt effect is that RMS over g
   (Eq. 4: an acceleration read as a tilt);
 * **speed**: the largest GNSS horizontal speed or odometer speed in the window, and a drift the
@@ -238,7 +238,8 @@ class MotionMonitor:
         up = fm / np.linalg.norm(fm)
         dev = f - fm
         dev_h = dev - np.outer(dev @ up, up)
-        a_rms = float(np.sqrt(np.average(np.sum(dev_h * dev_h, axis=1), weights=dt)))
+        acc_h = _acceleration_h(dev_h, cum, tk, fm, up)
+        a_rms = float(np.sqrt(np.average(np.sum(acc_h * acc_h, axis=1), weights=dt)))
         a_allowed = float(3.0 * e.accel_vrw_mpsps / math.sqrt(float(np.min(dt)))
                           + 3.0 * e.accel_bias_instability_mps2 + ACCEL_FLOOR_MPS2)
         tc, tc_sigma, moving = 0.0, 0.0, False
@@ -255,7 +256,7 @@ class MotionMonitor:
             noise = math.sqrt(2.0) * e.accel_vrw_mpsps / math.sqrt(float(np.median(dt)))
             moving = sig_blk > 3.0 * noise + 3.0 * e.accel_bias_instability_mps2 + LEVEL_FLOOR_MPS2
         end_phase, sculling = self._vibration(up, float(np.linalg.norm(fm)), dt)
-        v_in, v_allowed = self._inertial_speed(dev_h, cum, tk, dt, fm, up)
+        v_in, v_allowed = self._inertial_speed(acc_h, tk, dt, up)
         return Motion(T, rot, rot_allowed, a_rms, a_allowed, self.speed_mps, self.speed_source, north, declared,
                       tc, tc_sigma, moving, *self._sway(cum, tk, dt, up, T), end_phase, sculling, v_in, v_allowed)
 
@@ -275,17 +276,11 @@ class MotionMonitor:
             out.append(tuple(float(abs(mean[i]) / g) if abs(mean[i]) > 3.0 * se[i] else 0.0 for i in (1, 0)))
         return out[0], out[1]
 
-    def _inertial_speed(self, dev_h: np.ndarray, cum: np.ndarray, tk: np.ndarray, dt: np.ndarray, fm: np.ndarray,
-                        up: np.ndarray) -> tuple[float, float]:
-        """:attr:`Motion.inertial_speed_mps` and its allowance."""
+    def _inertial_speed(self, a: np.ndarray, tk: np.ndarray, dt: np.ndarray, up: np.ndarray) -> tuple[float, float]:
+        """:attr:`Motion.inertial_speed_mps` and its allowance from the blocks' horizontal accelerations ``a``
+        (:func:`_acceleration_h`)."""
         if len(dt) < SWAY_MIN_BLOCKS:
             return 0.0, math.inf
-        A = np.column_stack([np.ones_like(tk), tk])
-        coef = np.linalg.lstsq(A, cum, rcond=None)[0]
-        r = cum - A @ coef
-        mid = 0.5 * (np.vstack([-coef[0], r[:-1]]) + r)   # the attitude at each block's middle about the trend
-        a = dev_h + np.cross(mid, fm)                         # less the tilt's share, -r x f
-        a = a - np.outer(a @ up, up)
         # a steady tilt rate is in the gyros' trend with the Earth rate, so not in r: the change of the level
         # between the window's first and last TILT_END_S (a vehicle that drives off and stops has none) is
         # taken out as a ramp
@@ -367,13 +362,14 @@ def judge_static(strategy: Strategy, m: Motion, g_mps2: float, uses_rotation: bo
     return tilt
 
 
-def sway_sigmas(strategy: Strategy, m: Motion, tilt_sigma_rad: float, end_turned: bool = False) -> tuple[float, float]:
+def sway_sigmas(strategy: Strategy, m: Motion, tilt_sigma_rad: float, end_turned: bool = False,
+                sway: bool = True) -> tuple[float, float]:
     """Roll and pitch one-sigma (rad) of a static level: ``tilt_sigma_rad`` with the window's sway
     (:attr:`Motion.sway_rad`, about body x and y) and vibration (:attr:`Motion.end_phase_rad`, or
     :attr:`Motion.sculling_rad` when the method turns its mean vertical to the end's attitude, ``end_turned``)
     and the resolution :data:`LEVEL_RESOLUTION_RAD` in quadrature, and a ``sway`` / ``vibration`` warning when
     either is larger than the rest of the sigma (the level the method averages is not the level at the end)."""
-    sx, sy = m.sway_rad
+    sx, sy = m.sway_rad if sway else (0.0, 0.0)
     rx, ry = m.sculling_rad if end_turned else m.end_phase_rad
     if max(sx, sy) > tilt_sigma_rad:
         strategy.warn("sway", f"level swaying: {math.degrees(sx):.2g} / {math.degrees(sy):.2g} deg RMS about "
@@ -387,6 +383,20 @@ def sway_sigmas(strategy: Strategy, m: Motion, tilt_sigma_rad: float, end_turned
         strategy.clear_warning("vibration")
     s2 = tilt_sigma_rad**2 + LEVEL_RESOLUTION_RAD**2
     return math.sqrt(s2 + sx * sx + rx * rx), math.sqrt(s2 + sy * sy + ry * ry)
+
+
+def _acceleration_h(dev_h: np.ndarray, cum: np.ndarray, tk: np.ndarray, fm: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The blocks' horizontal specific force about its mean ``dev_h`` less the share of the tilts the gyros see
+    (the attitude at each block's middle about the window's linear trend ``r``: ``-r x f``), horizontal: what
+    is acceleration, not tilt.  ``dev_h`` itself below :data:`SWAY_MIN_BLOCKS` blocks."""
+    if len(tk) < SWAY_MIN_BLOCKS:
+        return dev_h
+    A = np.column_stack([np.ones_like(tk), tk])
+    coef = np.linalg.lstsq(A, cum, rcond=None)[0]
+    r = cum - A @ coef
+    mid = 0.5 * (np.vstack([-coef[0], r[:-1]]) + r)
+    a = dev_h + np.cross(mid, fm)
+    return a - np.outer(a @ up, up)
 
 
 def _block_vibration(tau: np.ndarray, a: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
