@@ -60,7 +60,7 @@ from pydantic import Field
 
 from alignlab.estimator.alignment.coarse import Gyrocompass, InertialFrame, level_from_f
 from alignlab.estimator.alignment.heading import MagneticOptions
-from alignlab.estimator.alignment.motion import MotionMonitor, judge_static
+from alignlab.estimator.alignment.motion import MotionMonitor, judge_static, transport_heading_rad
 from alignlab.estimator.alignment.strategies import AlignmentContext, Estimate, Strategy, register
 from alignlab.estimator.nav.strapdown import NavState, Strapdown, as_increments
 from alignlab.models.earth import OMEGA_IE, normal_gravity, radii
@@ -147,6 +147,29 @@ MAG_CONSIDER_BLOCKS = ("pos", "vel", "ba", "sa", "ma", "sg", "mg")
 SCHMIDT_KINDS = ("magnetometer",)
 #: correlation time of the in-run biases (s) when neither the options nor the IMU model give one
 DEFAULT_BIAS_CORR_TIME_S = 1000.0
+#: m/s -- the filter's own speed (relative to a declared drift) above which a static window gets no
+#: zero-velocity update: the vehicle is under way, or the filter's velocity has diverged
+ZUPT_SPEED_MPS = 0.5
+#: m/s -- one-sigma per horizontal axis of a declared drift (``AlignmentContext.drift_velocity_nw_mps``) taken as
+#: the velocity over ground of a floating vehicle (static-fine, multi-position): the current is declared, the
+#: leeway is not (a small craft's leeway is a few percent of the wind speed, Allen & Plourde, "Review of leeway:
+#: field experiments and implementation", US Coast Guard R&D Center report CG-D-08-99, 1999: 0.2 m/s at
+#: 5-7 m/s of wind).  It enters the position sigma (times the time since the start) and, through Eq. 18-21,
+#: the heading sigma
+DRIFT_SIGMA_MPS = 0.2
+#: static windows whose zero-velocity and zero-rate updates were refused in a row, at the end of a
+#: static-fine or multi-position run, that make it invalid (5 s of 0.5 s windows): the filter and the
+#: still-vehicle model disagree for good, its sigma is not its error's (population seed 1 member 996, a boat
+#: in sea state 1, ideal IMU: every static window refused, heading 7.7 deg off at 0.059 deg, valid)
+STATIC_LOCKOUT_WINDOWS = 10
+#: s -- IMU-still windows in which the filter's speed exceeded :data:`ZUPT_SPEED_MPS` that make a static-fine or
+#: multi-position result invalid: the vehicle travelled at a constant velocity, which the static test cannot see,
+#: or the filter diverged and its zero-velocity updates stopped (population seed 1 members 1311 and 1822; for
+#: multi-position only the windows after the settling time of a rotation count).  A re-initialisation of the
+#: velocity there (the vehicle is still by assumption) was tried: on consumer gyros whose bias state had taken
+#: the rotation, the zero-rate update of the same window was refused again and the velocity diverged again
+#: within a second (member 1875: 90 re-initialisations, pitch 52 sigma off)
+STILL_FAST_S = 3.0
 
 
 # --------------------------------------------------------------------------- static detection
@@ -1209,10 +1232,54 @@ class StaticFine(_FineStrategy):
         #: every block before the filter starts, moving or not: the coarse stage assumes a still vehicle,
         #: and its static detector passes a steady turn or a constant acceleration (no change between windows)
         self._pre_motion = MotionMonitor(ctx)
+        #: (3,) m/s NWU -- the velocity over ground of the still vehicle: a declared drift (a floating vehicle
+        #: carried by the current), else None (still on the Earth)
+        drift = ctx.drift_velocity_nw_mps
+        self._v_ref_n = None if drift is None else np.array([float(drift[0]), float(drift[1]), 0.0])
+        #: s of IMU-still windows with the filter's speed over ZUPT_SPEED_MPS, the largest such speed (m/s), the first
+        self._fast_still_s = 0.0
+        self._fast_still_mps = 0.0
+        self._fast_still_t = _NAN
 
-    def _coarse_stage(self, t, a, u, aids, windows) -> None:
-        self._pre_motion.add(_Block(t, a, u), aids)
-        super()._coarse_stage(t, a, u, aids, windows)
+    def _dvl_start_velocity(self, C_nb, s_heading, aids) -> tuple[NDArray, float]:
+        """A still start (0, 0.1 m/s), or the declared drift with the same sigma (its own uncertainty,
+        :data:`DRIFT_SIGMA_MPS`, is constant and unobservable: it is added to the final sigmas)."""
+        if self._v_ref_n is None:
+            return super()._dvl_start_velocity(C_nb, s_heading, aids)
+        return self._v_ref_n.copy(), 0.1
+
+    def _still_speed(self) -> float:
+        """The filter's speed (m/s) relative to the still vehicle's velocity (zero, or the declared drift)."""
+        v = self.filter.sd.v_n
+        return float(np.linalg.norm(v if self._v_ref_n is None else v - self._v_ref_n))
+
+    def _apply_zupt(self, te, w: Window, aids) -> None:
+        """The zero-velocity and zero-rate updates of a still window, relative to the declared drift when there
+        is one (its transport rate in the zero-rate update, Eq. 18-21); a window in which the filter's own speed
+        exceeds :data:`ZUPT_SPEED_MPS` gets none (:meth:`_fast_still`)."""
+        f = self.filter
+        if _aids_say_moving(w, aids) or _dvl_says_moving(w, aids):
+            f.hold_linearization(False)
+            return
+        speed = self._still_speed()
+        if speed > ZUPT_SPEED_MPS:
+            f.hold_linearization(False)
+            self._fast_still(te, w, speed)
+            return
+        # the window's gyro noise also drove the attitude: its ZARU variance is doubled (not counted twice)
+        ok = f.update_stack([meas.zero_velocity(f, self.options.zupt_sigma_mps, self._v_ref_n),
+                             meas.zero_rate(f, w.omega_b, 2.0 * w.omega_var, self._v_ref_n)], joint=True)
+        if all(ok):
+            self._aid_ok_t["zero-velocity"] = te
+        # a still body: the sensor error couplings keep the attitude of the stretch's first still window
+        f.hold_linearization(all(ok))
+
+    def _fast_still(self, te: float, w: Window, speed: float) -> None:
+        """An IMU-still window in which the filter moves at ``speed`` (m/s): counted for the verdict."""
+        if not math.isfinite(self._fast_still_t):
+            self._fast_still_t = w.t_start_s
+        self._fast_still_s += w.T
+        self._fast_still_mps = max(self._fast_still_mps, speed)
 
     def estimate(self) -> Estimate:
         """The estimate with the verdict on the static assumption: the motion measured before the filter
@@ -1226,7 +1293,38 @@ class StaticFine(_FineStrategy):
             est.roll_sigma_rad = math.hypot(est.roll_sigma_rad, tilt)
             est.pitch_sigma_rad = math.hypot(est.pitch_sigma_rad, tilt)
         self._pass_coarse_notes()
+        if self.filter is not None:
+            self._static_verdict(est)
         return est
+
+    def _static_verdict(self, est: Estimate) -> None:
+        """The filter's verdict on the still-vehicle model, and the declared drift's uncertainty in the sigmas.
+
+        * the last :data:`STATIC_LOCKOUT_WINDOWS` or more static windows refused in a row: a lock-out of the
+          static updates (the filter's attitude or velocity left its covariance, or the vehicle is not still
+          to the sensors' noise), invalid;
+        * :data:`STILL_FAST_S` or more of IMU-still windows with the filter's speed over
+          :data:`ZUPT_SPEED_MPS` (static-fine): the vehicle travelled, or the filter diverged and stopped its
+          zero-velocity updates; invalid either way;
+        * a declared drift: its one-sigma :data:`DRIFT_SIGMA_MPS` per horizontal axis times the time since the
+          start in the position sigma, and its Eq. 18-21 heading error in the heading sigma."""
+        f = self.filter
+        n = f.refused_in_a_row("zupt")
+        if n >= STATIC_LOCKOUT_WINDOWS:
+            self.warn("static-refused", f"last {n} static windows refused in a row (zero-velocity and zero-rate "
+                      "updates): the filter and the still-vehicle model disagree (a lock-out), its sigma is not "
+                      "its error's", invalid=True)
+        else:
+            self.clear_warning("static-refused")
+        if self._fast_still_s >= STILL_FAST_S:
+            self.warn("static-speed", f"filter speed up to {self._fast_still_mps:.2g} m/s over "
+                      f"{self._fast_still_s:.0f} s of IMU-still windows from t={self._fast_still_t:.0f} s: the "
+                      "vehicle travelled (a static method needs it still) or the filter diverged; no "
+                      "zero-velocity update there", invalid=True)
+        if self._v_ref_n is not None and est.position_sigma_m is not None:
+            elapsed = max(est.t_s - self._start_t, 0.0)
+            est.position_sigma_m = math.hypot(est.position_sigma_m, math.sqrt(2.0) * DRIFT_SIGMA_MPS * elapsed)
+            est.heading_sigma_rad = math.hypot(est.heading_sigma_rad, transport_heading_rad(self.ctx, DRIFT_SIGMA_MPS))
 
     def _pass_coarse_notes(self) -> None:
         c = self._coarse
@@ -1280,6 +1378,18 @@ class MultiPosition(StaticFine):
         #: heading (rad) at the last accepted static update, and whether the vehicle moved since
         self._static_heading: float | None = None
         self._rotated = False
+        #: end of the latest still window whose rate exceeds what the gyro errors explain (a rotation the static
+        #: test passes: a steady one)
+        self._rate_moving_t = -math.inf
+
+    def _rate_still(self, w: Window) -> bool:
+        """The window's mean rate is within what the Earth rate, the gyro bias (3 sigma), its noise over the window
+        (5 sigma) and a hull's or a suspension's rocking (0.02 rad/s, the static test's floor) explain: a steady
+        rotation, which the static test passes (no change between windows), is not."""
+        e = self.ctx.imu_errors
+        allowed = (OMEGA_IE + 3.0 * e.gyro_bias_total_rps + 5.0 * e.gyro_arw_rpss / math.sqrt(max(w.T, 1e-9))
+                   + StaticDetector.W_FLOOR)
+        return float(np.linalg.norm(w.omega_b)) <= allowed
 
     def _coarse_stage(self, t, a, u, aids, windows) -> None:
         if self._replay is not None:
@@ -1358,7 +1468,19 @@ class MultiPosition(StaticFine):
         if moved and max(moved) > self._last_motion_t:
             self._last_motion_t = max(moved)
             self._rotated = True
-        if np.linalg.norm(f.sd.v_n) > 0.5 or _aids_say_moving(w, aids):
+        if not self._rate_still(w):
+            self._rate_moving_t = w.t_s
+        if _aids_say_moving(w, aids):
+            self._last_motion_t = te
+            self._rotated = True
+            return
+        if self._still_speed() > ZUPT_SPEED_MPS:
+            # the IMU still (no moving window, the rate within the gyro's errors) for longer than the settling time
+            # and the filter moving: its velocity diverged (a rotation with a consumer gyro) and gets no zero-velocity
+            # update again (a lock-out: population seed 1 members 1591, 413, 1875 ended 30-220 m/s off, valid)
+            still_since = max(max(self._motion_t, default=-math.inf), self._rate_moving_t, self._start_t)
+            if w.t_start_s - still_since >= self.SETTLE_S - 1e-9:
+                self._fast_still(te, w, self._still_speed())
             self._last_motion_t = te
             self._rotated = True
             return

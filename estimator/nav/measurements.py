@@ -187,31 +187,48 @@ def gnss_velocity(f: InsFilter, t_s: float, v_n: ArrayLike, sigma_mps: float,
 
 
 @_measurement("zupt")
-def zero_velocity(f: InsFilter, sigma_mps: float) -> Measurement:
-    """Zero-velocity update (the vehicle is static): ``z = v_n``, one-sigma ``sigma_mps`` per axis
-    (at least :data:`ZUPT_SIGMA_FLOOR_MPS`)."""
+def zero_velocity(f: InsFilter, sigma_mps: float, v_ref_n: ArrayLike | None = None) -> Measurement:
+    """Zero-velocity update (the vehicle is static): ``z = v_n - v_ref_n``, one-sigma ``sigma_mps`` per axis
+    (at least :data:`ZUPT_SIGMA_FLOOR_MPS`).
+
+    ``v_ref_n`` (3,) m/s NWU: the velocity over ground of a vehicle still *relative to a medium that moves*
+    (a floating vehicle drifting with a declared current), default zero."""
     H = np.zeros((3, f.n))
     H[:, f.layout["vel"]] = np.eye(3)
-    return Measurement("zupt", f.sd.v_n.copy(), H, np.eye(3) * max(sigma_mps, ZUPT_SIGMA_FLOOR_MPS) ** 2)
+    z = f.sd.v_n.copy() if v_ref_n is None else f.sd.v_n - np.asarray(v_ref_n, float)
+    return Measurement("zupt", z, H, np.eye(3) * max(sigma_mps, ZUPT_SIGMA_FLOOR_MPS) ** 2)
+
+
+def transport_rate_n(lat_rad: float, h_m: float, v_n: ArrayLike) -> NDArray:
+    """Transport rate ``omega_en_n`` (3,) rad/s of a velocity ``v_n`` (3,) m/s NWU at latitude ``lat_rad``
+    and height ``h_m`` (DESIGN.md): ``[-v_W / (R_E + h), v_N / (R_N + h), -v_W tan L / (R_E + h)]``."""
+    v = np.asarray(v_n, float)
+    R_N, R_E = radii_s(lat_rad)
+    return np.array([-v[1] / (R_E + h_m), v[0] / (R_N + h_m), -v[1] * math.tan(lat_rad) / (R_E + h_m)])
 
 
 @_measurement("zaru")
-def zero_rate(f: InsFilter, omega_ib_b: ArrayLike, var: ArrayLike) -> Measurement:
+def zero_rate(f: InsFilter, omega_ib_b: ArrayLike, var: ArrayLike, v_ref_n: ArrayLike | None = None) -> Measurement:
     """Zero angular rate (relative to the Earth) update from the mean raw gyro rate ``omega_ib_b``
     (3,) rad/s of a static window.
 
-    ``z = (w_meas - bg)/(1 + sg) - C^T w_ie = -dbg + C^T [w_ie x] psi + noise``, variance ``var`` (3,)
-    (rad/s)^2, at least :data:`ZARU_SIGMA_FLOOR_RPS` squared.
+    ``z = (w_meas - bg)/(1 + sg) - C^T w_in = -dbg + C^T [w_in x] psi + noise``, variance ``var`` (3,)
+    (rad/s)^2, at least :data:`ZARU_SIGMA_FLOOR_RPS` squared; ``w_in = w_ie`` for a vehicle still on the
+    Earth, ``w_ie + w_en(v_ref_n)`` for one carried at ``v_ref_n`` (3,) m/s NWU (a declared drift): its
+    navigation frame turns at the transport rate, which a zero-rate update about the Earth rate alone reads
+    as a gyro bias, the heading error of Eq. 18-21 (``v_N / (R Omega cos L)``).
     """
     L = f.layout
     C = f.sd.C_nb
     lat = f.sd.lat_rad
-    w_ie = OMEGA_IE * np.array([math.cos(lat), 0.0, math.sin(lat)])
+    w_in = OMEGA_IE * np.array([math.cos(lat), 0.0, math.sin(lat)])
+    if v_ref_n is not None:
+        w_in = w_in + transport_rate_n(lat, f.sd.h_m, v_ref_n)
     w = (np.asarray(omega_ib_b, float) - f.bg) / (1.0 + f.sg)
-    z = w - C.T @ w_ie
+    z = w - C.T @ w_in
     H = np.zeros((3, f.n))
     H[:, L["bg"]] = -np.eye(3)
-    H[:, L["att"]] = C.T @ skew(w_ie)
+    H[:, L["att"]] = C.T @ skew(w_in)
     if "sg" in L:
         H[:, L["sg"]] = -np.diag(w)
     return Measurement("zaru", z, H, np.diag(np.maximum(np.asarray(var, float), ZARU_SIGMA_FLOOR_RPS**2)))
