@@ -113,11 +113,18 @@ def alignment_context(sc: ScenarioLike, initial: TruthState | None = None) -> Al
 
 def declared_drift_nw_mps(sc: ScenarioLike) -> tuple[float, float] | None:
     """The velocity over ground (North, West; m/s) an operator knows the vehicle has and its IMU cannot
-    see: a boat with the engine off drifts with ``vehicle.current_nw_mps``; None otherwise (a vehicle on
-    the ground, or a boat in still water)."""
+    see: a boat with the engine off, or under power with a plan of holds and rotations only (not moored),
+    drifts with ``vehicle.current_nw_mps``; None otherwise (a vehicle on the ground, a boat under way, or a
+    boat in still water)."""
     v = sc.vehicle
     cur = getattr(v, "current_nw_mps", None)
-    if v.kind != "boat" or cur is None or getattr(v, "engine", True):
+    if v.kind != "boat" or cur is None:
+        return None
+    # a boat under power whose plan only holds and rotates keeps zero speed through the water (the helmsman's
+    # ``hold`` and ``rotate``, models/vehicles/boat.py): it drifts with the current too, unless moored
+    # (population seed 1 member 1021: a boat holding in a 1.5 m/s current, static-fine 330 m off at 17 m)
+    if getattr(v, "engine", True) and (getattr(v, "moored", False)
+                                       or any(m.kind not in ("hold", "rotate") for m in sc.manoeuvres)):
         return None
     n, w = (float(x) for x in cur)
     return (n, w) if (n or w) else None

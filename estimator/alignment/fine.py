@@ -638,7 +638,7 @@ class _FineStrategy(Strategy):
                 sh = math.radians(self.options.initial_heading_sigma_deg)
                 return self._level_start(roll, pitch, h, sh, s_lev, src, aids)
             if src == "gyrocompass" and self._coarse is not None and not self._moved:
-                est = self._coarse.estimate()
+                est = self._coarse_estimate()
                 if self._lev_T >= self._coarse_s and math.isfinite(est.heading_rad) \
                         and math.degrees(est.heading_sigma_rad) < MAX_START_HEADING_SIGMA_DEG:
                     sh = min(PRIOR_INFLATION * est.heading_sigma_rad, math.radians(MAX_START_HEADING_SIGMA_DEG))
@@ -656,6 +656,10 @@ class _FineStrategy(Strategy):
                 if r is not None:
                     return r
         return None
+
+    def _coarse_estimate(self) -> Estimate:
+        """The coarse method's estimate, for the ``gyrocompass`` heading source (a subclass may widen its sigmas)."""
+        return self._coarse.estimate()
 
     def _level_start(self, roll, pitch, heading, s_heading, s_lev, src, aids):
         self._heading_source = src
@@ -1133,7 +1137,7 @@ class _FineStrategy(Strategy):
                 heading = math.radians(self.options.initial_heading_deg) % TWO_PI
                 sh = math.radians(self.options.initial_heading_sigma_deg)
             elif self._coarse is not None and not self._moved:
-                est = self._coarse.estimate()
+                est = self._coarse_estimate()
                 heading, sh = est.heading_rad, est.heading_sigma_rad
             if self._moved:
                 # the filter never started and the vehicle moved: the level is re-estimated on every
@@ -1240,6 +1244,36 @@ class StaticFine(_FineStrategy):
         self._fast_still_s = 0.0
         self._fast_still_mps = 0.0
         self._fast_still_t = _NAN
+        #: s -- the start of the data (the site is where the vehicle was then); the drift applied to the start
+        self._t_first = _NAN
+        self._drift_placed = False
+
+    def _coarse_estimate(self) -> Estimate:
+        """The inertial-frame coarse estimate with its heading sigma at least the term of the motion its fit leaves
+        (:meth:`~alignlab.estimator.alignment.coarse.InertialFrame.fit_residual`: the heave, sway and drift the
+        gyros do not compensate), when the coarse method has not counted it itself (it does so only past its
+        rotation or fit-speed allowance).  A floating hull's wave velocity of a few cm/s against the
+        ``g Omega cos L T^2 / 2`` that the heading is read from (0.3 m/s after 30 s at 15 deg of latitude) is
+        degrees of heading: population seed 1 member 996 (a boat in sea state 1, ideal IMU) started its filter
+        7.7 deg off at 0.059 deg (the coarse sigma 0.012 deg, its residual term 5.5 deg), member 1021 29.6 deg off.
+        The larger of the two, not their quadrature: the residual holds the accelerometer noise's share too."""
+        est = super()._coarse_estimate()
+        c = self._coarse
+        C_n0b0 = est.extra.get("C_n0b0") if est.extra else None
+        if not isinstance(c, InertialFrame) or C_n0b0 is None or "fit_residual" in est.extra \
+                or not math.isfinite(est.heading_sigma_rad):
+            return est
+        res = c.fit_residual(C_n0b0)
+        h = float(res["heading_rad"])
+        for k in ("roll_sigma_rad", "pitch_sigma_rad"):
+            setattr(est, k, max(getattr(est, k), float(res["tilt_rad"])))
+        if h > est.heading_sigma_rad:
+            est.heading_sigma_rad = h
+            self.warn("start-residual", f"motion left in the inertial-frame fit: heading term {math.degrees(h):.2g} "
+                      "deg in the coarse heading sigma")
+        else:
+            self.clear_warning("start-residual")
+        return est
 
     def _dvl_start_velocity(self, C_nb, s_heading, aids) -> tuple[NDArray, float]:
         """A still start (0, 0.1 m/s), or the declared drift with the same sigma (its own uncertainty,
@@ -1281,6 +1315,19 @@ class StaticFine(_FineStrategy):
         self._fast_still_s += w.T
         self._fast_still_mps = max(self._fast_still_mps, speed)
 
+    def _coarse_stage(self, t, a, u, aids, windows) -> None:
+        if not math.isfinite(self._t_first):
+            self._t_first = float(t[0]) - 1.0 / self.ctx.imu_rate_hz
+        self._pre_motion.add(_Block(t, a, u), aids)
+        super()._coarse_stage(t, a, u, aids, windows)
+        if self.filter is not None and self._v_ref_n is not None and not self._drift_placed:
+            # the filter starts at the site, where the data began: a drifting vehicle is a drift times the
+            # coarse stage further on (correct() removes an error, estimate minus truth: minus the displacement)
+            self._drift_placed = True
+            dx = np.zeros(self.filter.n)
+            dx[self.filter.layout["pos"]] = -self._v_ref_n * (self._start_t - self._t_first)
+            self.filter.correct(dx)
+
     def estimate(self) -> Estimate:
         """The estimate with the verdict on the static assumption: the motion measured before the filter
         started (:func:`~alignlab.estimator.alignment.motion.judge_static`: a rotation, a specific-force
@@ -1288,6 +1335,13 @@ class StaticFine(_FineStrategy):
         tilt enters the levelled roll and pitch sigma while the filter has not started) and the inner coarse
         method's own warnings (motion, cannot find North), under ``coarse-<cause>``."""
         est = super().estimate()
+        if self.filter is None and self._coarse is not None and not self._moved and "given" not in self.sources:
+            # the level's sigma from the coarse method's too (its floors, the motion its fit leaves): the mean
+            # specific force of an ideal IMU has none, and a hull's wave tilt is not nothing (member 996)
+            ce = self._coarse_estimate()
+            for k in ("roll_sigma_rad", "pitch_sigma_rad"):
+                if math.isfinite(getattr(ce, k)):
+                    setattr(est, k, max(getattr(est, k), getattr(ce, k)))
         tilt = judge_static(self, self._pre_motion.motion(), self.g)
         if self.filter is None and tilt > 0:
             est.roll_sigma_rad = math.hypot(est.roll_sigma_rad, tilt)
@@ -1322,7 +1376,7 @@ class StaticFine(_FineStrategy):
                       "vehicle travelled (a static method needs it still) or the filter diverged; no "
                       "zero-velocity update there", invalid=True)
         if self._v_ref_n is not None and est.position_sigma_m is not None:
-            elapsed = max(est.t_s - self._start_t, 0.0)
+            elapsed = max(est.t_s - self._t_first, 0.0)
             est.position_sigma_m = math.hypot(est.position_sigma_m, math.sqrt(2.0) * DRIFT_SIGMA_MPS * elapsed)
             est.heading_sigma_rad = math.hypot(est.heading_sigma_rad, transport_heading_rad(self.ctx, DRIFT_SIGMA_MPS))
 
@@ -1357,6 +1411,10 @@ class MultiPosition(StaticFine):
     """
 
     name = "multi-position"
+    #: the IMU's declared gyro scale factor as states (as gnss-odometer): a rotation by Theta reads as Theta (1 + s),
+    #: a heading error s Theta that the zero-rate updates after it cannot tell from the heading (population seed 1
+    #: member 1419: a consumer IMU, 1 % of scale factor, 180 deg rotate: 2.5 deg off at a 0.63 deg sigma)
+    gyro_scale_factor_states = True
     #: s of stillness (no motion, no refused update) before a static window is used (:meth:`_apply_zupt`)
     SETTLE_S = 3.0
 
