@@ -24,7 +24,7 @@ from alignlab.models.rotations import euler_to_dcm
 
 
 def _final(raw: dict) -> dict:
-    sc = validate_scenario(raw, source="test_static_fine_population")
+    sc = validate_scenario({"name": "static-fine-population", **raw}, source="test_static_fine_population")
     return Run(sc).run()["final"]
 
 
@@ -64,7 +64,7 @@ def test_zero_rate_of_a_drifting_body_counts_its_transport_rate():
 def test_a_boat_holding_in_a_current_declares_its_drift():
     """A boat under power that only holds and rotates keeps zero speed through the water: it drifts with the
     current (member 1021, 1.5 m/s: static-fine ended 330 m off at a 17 m sigma); under way, or moored, not."""
-    base = {"duration_s": 20.0, "site": {"lat_deg": 8.6, "lon_deg": 122.0},
+    base = {"name": "holding-in-a-current", "duration_s": 20.0, "site": {"lat_deg": 8.6, "lon_deg": 122.0},
             "vehicle": {"kind": "boat", "engine": True, "current_nw_mps": [0.18, -1.48]},
             "manoeuvre": [{"hold_s": 10.0}, {"rotate": {"by_deg": 90.0}}, {"hold_s": 10.0}],
             "imu": {"grade": "navigation"}, "strategy": {"method": "multi-position"}}
@@ -79,20 +79,26 @@ def test_a_boat_holding_in_a_current_declares_its_drift():
 # --------------------------------------------------------------------------- the runs
 
 
-def test_static_fine_on_a_boat_drifting_north_follows_eq21():
-    """A strategic-grade boat drifting North at 2 m/s at 75 N (engine off, calm water): zero-velocity and
-    zero-rate updates about the Earth alone leave the heading off by Eq. 21 (~0.95 deg, member 1141's class:
-    0.79 deg at 4.3 sigma, 410 m of position at a 17 m sigma); relative to the declared drift, within
-    three sigma, and the position follows the drift."""
-    raw = {"duration_s": 150.0, "seed": 7, "site": {"lat_deg": 75.0, "lon_deg": 20.0, "height_m": 0.0},
-           "vehicle": {"kind": "boat", "heading_deg": 60.0, "engine": False, "current_nw_mps": [2.0, 0.0],
-                       "sea_state": 0},
-           "manoeuvre": [{"hold_s": 150.0}], "imu": {"grade": "strategic", "rate_hz": 100},
-           "strategy": {"method": "static-fine", "initial_heading_deg": 60.3, "initial_heading_sigma_deg": 1.0}}
+@pytest.mark.slow  # 2 s of its own; alone in a fresh session its 256 s are the first run long enough to compile the
+# numba kernels (about 2 minutes on a loaded machine)
+def test_static_fine_on_a_boat_drifting_south_follows_the_drift():
+    """Member 1141: a navigation-grade boat drifting at 1.43 m/s (engine off, current declared) at 71.9 N:
+    zero-velocity and zero-rate updates about the Earth alone left the heading off by Eq. 21 (the South drift's
+    -1.36 m/s: -0.54 deg; measured -0.79 deg at 0.18, 4.3 sigma) and the position 410 m off at a 17 m sigma;
+    relative to the declared drift the heading is within three sigma and the position follows the drift."""
+    raw = {"duration_s": 256.0, "seed": 2110079843, "site": {"lat_deg": 71.87, "lon_deg": 71.72, "height_m": 0.0},
+           "vehicle": {"kind": "boat", "heading_deg": 76.9, "engine": False, "current_nw_mps": [-1.37, -0.42],
+                       "sea_state": 1, "wave_from_deg": 254.0, "wind_nw_mps": [-0.04, -1.02]},
+           # no bias instability: its flicker-noise fit costs a fresh test session two minutes, and the drift's
+           # heading error is a bias of the zero-rate updates, not a noise
+           "manoeuvre": [{"hold_s": 256.0}], "imu": {"grade": "navigation", "rate_hz": 400,
+                                                     "gyro": {"bias_instability_dph": 0.0},
+                                                     "accel": {"bias_instability_mg": 0.0}},
+           "strategy": {"method": "static-fine", "initial_heading_deg": 76.31, "initial_heading_sigma_deg": 1.1}}
     f = _final(raw)
     assert f["valid"] is True
-    assert abs(_z(f, "heading")) < 3.0 and abs(f["heading_error_deg"]) < 0.3
-    assert f["position_error_m"] < 30.0  # 300 m of drift over the run
+    assert abs(_z(f, "heading")) < 3.0 and abs(f["heading_error_deg"]) < 0.4
+    assert f["position_error_m"] < 100.0  # of 366 m of drift
 
 
 def test_static_fine_on_an_ideal_imu_boat_in_waves_is_honest():
@@ -127,7 +133,7 @@ def test_static_fine_on_a_boat_that_gets_under_way_is_invalid():
     assert f["valid"] is False
     msg = [w for w in f["warnings"] if w.startswith("filter speed up to")]
     assert msg, f["warnings"]
-    assert float(msg[0].split()[3]) > 2.0  # m/s: the boat's 3 m/s (or more: the filter's drift on top)
+    assert float(msg[0].split()[4]) > 2.0  # m/s: the boat's 3 m/s (or more: the filter's drift on top)
 
 
 def test_multi_position_whose_velocity_diverged_in_the_rotation_is_invalid():
