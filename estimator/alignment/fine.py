@@ -165,7 +165,8 @@ STATIC_LOCKOUT_WINDOWS = 10
 #: s -- IMU-still windows in which the filter's speed exceeded :data:`ZUPT_SPEED_MPS` that make a static-fine or
 #: multi-position result invalid: the vehicle travelled at a constant velocity, which the static test cannot see,
 #: or the filter diverged and its zero-velocity updates stopped (population seed 1 members 1311 and 1822; for
-#: multi-position only the windows after the settling time of a rotation count: :meth:`MultiPosition._apply_zupt`).  A re-initialisation of the
+#: multi-position only the windows after the settling time of a rotation whose zero-velocity update the gate
+#: refused count: :meth:`MultiPosition._apply_zupt`).  A re-initialisation of the
 #: velocity there (the vehicle is still by assumption) was tried: on consumer gyros whose bias state had taken
 #: the rotation, the zero-rate update of the same window was refused again and the velocity diverged again
 #: within a second (member 1875: 90 re-initialisations, pitch 52 sigma off)
@@ -1535,14 +1536,21 @@ class MultiPosition(StaticFine):
         if self._still_speed() > ZUPT_SPEED_MPS:
             # the IMU still (no moving window, the rate within the gyro's errors) for longer than the settling time
             # and the filter moving: the vehicle ends a rotation still, so its velocity diverged in the rotation (a
-            # consumer gyro) and gets no zero-velocity update again (a lock-out: population seed 1 members 1591,
-            # 413, 1875 ended 30-220 m/s off, valid); counted for the invalid verdict (:meth:`_static_verdict`).
-            # Offering the zero-velocity update alone to the gate there instead recovered the filters whose
-            # covariance covered their velocity error (members 27, 164), but not honestly all of them: members 472
-            # and 890 then ended 3.6 sigma off in heading
+            # consumer gyro).  Skipped for good, the zero-velocity updates never came back (a lock-out: population
+            # seed 1 members 1591, 413, 1875 ended 30-220 m/s off, valid); offered alone to the gate, one is
+            # accepted when the filter's covariance covers its velocity error (a consumer car after its U-turn,
+            # members 27, 164, 521: the attitude within 3 sigma), refused when it does not (member 1591: roll and
+            # pitch 9-11 sigma), and the run of refusals makes the result invalid (:meth:`_static_verdict`).
+            # Counting every such window for the verdict instead, without the offer, left 51 of the population's
+            # 188 multi-position members valid (all within 3 sigma, roll NRMS 0.72: 42 honest results called
+            # invalid), against 79 with it (heading 96.2 % within 3 sigma; members 472, 890, 621 at 3.1-3.6 sigma)
             still_since = max(max(self._motion_t, default=-math.inf), self._rate_moving_t, self._start_t)
             if w.t_start_s - still_since >= self.SETTLE_S - 1e-9:
-                self._fast_still(te, w, self._still_speed())
+                speed = self._still_speed()
+                if f.update(*meas.zero_velocity(f, self.options.zupt_sigma_mps, self._v_ref_n)):
+                    self._aid_ok_t["zero-velocity"] = te
+                else:
+                    self._fast_still(te, w, speed)
             self._last_motion_t = te
             self._rotated = True
             return
