@@ -1539,7 +1539,7 @@ class MultiPosition(StaticFine):
             # consumer gyro).  Skipped for good, the zero-velocity updates never came back (a lock-out: population
             # seed 1 members 1591, 413, 1875 ended 30-220 m/s off, valid); offered alone to the gate, one is
             # accepted when the filter's covariance covers its velocity error (a consumer car after its U-turn,
-            # members 27, 164, 521: the attitude within 3 sigma), refused when it does not (member 1591: roll and
+            # members 27, 164: the attitude within 3 sigma), refused when it does not (member 1591: roll and
             # pitch 9-11 sigma), and the run of refusals makes the result invalid (:meth:`_static_verdict`).
             # Counting every such window for the verdict instead, without the offer, left 51 of the population's
             # 188 multi-position members valid (all within 3 sigma, roll NRMS 0.72: 42 honest results called
