@@ -67,7 +67,6 @@ class _Levelling:
         self.t_s = math.nan
         self.theta = np.zeros(3)  # rad -- the summed angle increments so far (small-angle body rotation)
         self.sum_theta = np.zeros(3)  # rad -- the sum of ``theta`` after each sample
-        self.sum_k_theta = np.zeros(3)  # rad -- the sum of ``k theta_k`` (k the sample's number from 1)
         self._V_ends: list[NDArray] = []  # (samples, summed dv_b) at each block's end: the velocity wander
 
     def add(self, imu: Any) -> None:
@@ -76,39 +75,23 @@ class _Levelling:
             self.sum_dv += dv.sum(axis=0)
             cum = self.theta + np.cumsum(np.asarray(imu.dtheta_b, float), axis=0)
             self.sum_theta += cum.sum(axis=0)
-            self.sum_k_theta += (np.arange(self.n + 1, self.n + len(dv) + 1, dtype=float) @ cum)
             self.theta = cum[-1].copy()
             self.n += len(dv)
             self.t_s = float(imu.t_s[-1])
             self._V_ends.append(np.concatenate([[self.n], self.sum_dv]))
 
-    def end_rotation(self, rate_b: NDArray | None = None) -> NDArray:
+    def end_rotation(self) -> NDArray:
         """rad -- the body's rotation from its mean attitude over the window to the attitude at the end, from
-        the gyros less their least-squares mean rate over the window (the Earth rate and the bias, which would
-        otherwise read as a rotation): ``theta_k`` about its fitted line in the sample number k, at the end
-        (small angles; a rotation beyond the static allowance is judged by the motion monitor).  A fitted line
-        rather than the chord from the start to the end: a hull that ends its window yawed 3 deg off its mean by
-        the waves has that 3 deg in the chord, which would be taken for Earth rate (half of it left in the
-        heading), and little in the fitted slope.  ``rate_b`` (rad/s, body axes): the mean rate to take out
-        instead of the fitted one (the Earth rate in body axes once a heading is known)."""
-        n = self.n
-        if n < 2:
+        the gyros less their window-mean rate (the Earth rate and the bias, which would otherwise read as a
+        rotation): ``delta = theta(T) t_mean / T - mean(theta)`` (small angles; a rotation beyond the static
+        allowance is judged by the motion monitor).  The mean rate is the chord from the start to the end: of a
+        sway that ends its window away from its mean, it takes half for a rate (a yaw of the waves: half the
+        heading offset at the end is left, which the heading sigma counts, :attr:`Motion.yaw_sway_rad`)."""
+        if self.n == 0:
             return np.zeros(3)
-        k_mean = 0.5 * (n + 1)
-        theta_mean = self.sum_theta / n
-        slope = (np.asarray(rate_b, float) / self.ctx.imu_rate_hz if rate_b is not None
-                 else self.fitted_rate_b() / self.ctx.imu_rate_hz)
-        return self.theta - theta_mean - slope * (n - k_mean)
+        return self.theta * (0.5 * (self.n + 1) / self.n) - self.sum_theta / self.n
 
-    def fitted_rate_b(self) -> NDArray:
-        """rad/s -- the gyros' least-squares mean rate over the window (body axes)."""
-        n = self.n
-        if n < 2:
-            return np.zeros(3)
-        skk = n * (n * n - 1) / 12.0                     # sum (k - k_mean)^2
-        return (self.sum_k_theta - 0.5 * (n + 1) * self.sum_theta) / skk * self.ctx.imu_rate_hz
-
-    def angles(self, rate_b: NDArray | None = None) -> tuple[float, float, float]:
+    def angles(self) -> tuple[float, float, float]:
         """roll, pitch (rad) at the end of the window and their one-sigma (rad, per axis).
 
         The mean specific force gives the level of the mean attitude over the window; a hull that rolls
@@ -119,7 +102,7 @@ class _Levelling:
             return math.nan, math.nan, math.inf
         T = self.n / self.ctx.imu_rate_hz
         f = self.sum_dv / T
-        f = f - np.cross(self.end_rotation(rate_b), f)
+        f = f - np.cross(self.end_rotation(), f)
         roll, pitch = level_from_f(f)
         e = self.ctx.imu_errors
         # the accelerometer triad's misalignment leaks g into the horizontal axes, M[i, z] g: a tilt of
@@ -164,11 +147,8 @@ class _AidedStrategy(Strategy):
         self.level = _Levelling(ctx)
         self.motion = MotionMonitor(ctx)
 
-    #: rad/s, body axes -- the mean rate the levelling takes out of the gyros (None: their fitted mean rate)
-    _trend_rate_b: NDArray | None = None
-
     def _estimate(self, heading: float, heading_sigma: float, **extra) -> Estimate:
-        roll, pitch, s = self.level.angles(self._trend_rate_b)
+        roll, pitch, s = self.level.angles()
         mo = self.motion.motion()
         tilt = judge_static(self, mo, self.level.g, uses_rotation=self.rotation_ruins_heading)
         if not self.rotation_ruins_heading and mo.accelerated:
@@ -181,9 +161,7 @@ class _AidedStrategy(Strategy):
             # the end is known to the scatter of a mean over the last TILT_END_S, not to the window's noise
             # (population seed 1 member 184, a drifting boat: roll 0.024 deg off at 0.004 deg, 5.9 sigma)
             s = math.hypot(s, mo.tilt_change_sigma_rad / math.sqrt(2.0))
-        # the sway is turned out of the level by the end rotation; with the gyros' fitted mean rate only as far as
-        # the fit does not take a part of it for Earth rate (the magnetometer's second pass takes the Earth rate)
-        sr, sp = sway_sigmas(self, mo, s, end_turned=True, sway=self._trend_rate_b is None)
+        sr, sp = sway_sigmas(self, mo, s, end_turned=True)
         if math.isfinite(heading):
             heading = heading % TWO_PI
         return Estimate(self.level.t_s, roll, pitch, heading, sr, sp, heading_sigma, extra=extra)
@@ -221,35 +199,24 @@ class MagnetometerHeading(_AidedStrategy):
             self.block = b
 
     def estimate(self) -> Estimate:
-        self._trend_rate_b = None
         roll, pitch, s_tilt = self.level.angles()
         b = self.block
         if self.n == 0 or not math.isfinite(roll):
             return self._estimate(math.nan, math.inf)
+        m = self.sum_m / self.n
         # the mean field is that of the mean attitude over the window: turned to the attitude at the end by the
         # gyros, as the mean vertical is (population seed 1 member 1788, a drifting boat yawing 4 deg in its
-        # window: heading 6 deg off at a sigma of 0.9 deg); twice: with the gyros' fitted mean rate, then with
-        # the Earth rate in the body axes of that first heading and no more of the fitted rate than a gyro bias
-        # may be (a sway that does not average out over the window is then not taken for Earth rate)
+        # window: heading 6 deg off at a sigma of 0.9 deg, now 0.63 deg)
+        m = m - np.cross(self.level.end_rotation(), m)
+        u = euler_to_dcm(roll, pitch, 0.0) @ m
+        psi_m = math.atan2(u[1], u[0])
         D = float(b.declination_rad)
-        for _ in range(2):
-            m = self.sum_m / self.n
-            m = m - np.cross(self.level.end_rotation(self._trend_rate_b), m)
-            u = euler_to_dcm(roll, pitch, 0.0) @ m
-            psi_m = math.atan2(u[1], u[0])
-            C_nb = euler_to_dcm(roll, pitch, psi_m + D if self.correct else psi_m)
-            w_e = C_nb.T @ earth_rate_n(self.ctx.lat_rad)
-            # the fitted rate less the Earth rate is the gyro bias, as far as the bias may be (3 sigma): beyond
-            # that it is the sway's
-            d = self.level.fitted_rate_b() - w_e
-            lim = 3.0 * self.ctx.imu_errors.gyro_bias_total_rps
-            nd = float(np.linalg.norm(d))
-            self._trend_rate_b = w_e + (d if nd <= lim else d * (lim / nd))
-            roll, pitch, s_tilt = self.level.angles(self._trend_rate_b)
         H = float(b.field_horizontal_nt)
         var = (b.error_sigma_nt**2 + b.noise_nt**2 / self.n) / H**2
         var += (math.tan(b.inclination_rad) * s_tilt) ** 2
         var += float(b.declination_sigma_rad) ** 2 if self.correct else D**2
+        # the turn to the end leaves half the yaw's change over the window (_Levelling.end_rotation)
+        var += 0.5 * self.motion.motion().yaw_sway_rad ** 2
         heading = psi_m + D if self.correct else psi_m
         return self._estimate(
             heading, math.sqrt(var), magnetic_heading_rad=psi_m % TWO_PI, declination_rad=D, samples=self.n

@@ -98,6 +98,7 @@ class Motion:
         that instant, whose one-sigma size is this RMS (population seed 1: members 396, 741 and 541, a drifting
         boat with a navigation-grade IMU, roll 0.03-0.09 deg off at a sigma of 0.004 deg; 1496 and 1515, an ideal
         IMU in a parked car, 0.002 deg off at 3e-6 deg)
+    yaw_sway_rad : rad -- the same RMS about the vertical (a hull yawing in the waves), counted as the sway is
     end_phase_rad : rad, (roll, pitch) -- the level at the blocks' ends against their mean level, from the gyros:
         the mean over the blocks of the first part of :func:`_block_vibration` over g (lateral -> roll, forward ->
         pitch), 0 unless beyond 3 standard errors of its scatter over the blocks.  A vibration locked to the
@@ -135,6 +136,7 @@ class Motion:
     level_moving: bool = False
     sway_rad: tuple[float, float] = (0.0, 0.0)
     sway_cov_rad2: np.ndarray | None = None
+    yaw_sway_rad: float = 0.0
     end_phase_rad: tuple[float, float] = (0.0, 0.0)
     sculling_rad: tuple[float, float] = (0.0, 0.0)
     inertial_speed_mps: float = 0.0
@@ -300,19 +302,21 @@ class MotionMonitor:
         return float(np.max(np.linalg.norm(V, axis=1))), allowed
 
     def _sway(self, cum: np.ndarray, tk: np.ndarray, dt: np.ndarray, up: np.ndarray,
-              T: float) -> tuple[tuple[float, float], np.ndarray | None]:
-        """:attr:`Motion.sway_rad` and :attr:`Motion.sway_cov_rad2` from the integrated rates at the block ends
-        ``cum`` (rad, body axes)."""
+              T: float) -> tuple[tuple[float, float], np.ndarray | None, float]:
+        """:attr:`Motion.sway_rad`, :attr:`Motion.sway_cov_rad2` and :attr:`Motion.yaw_sway_rad` from the
+        integrated rates at the block ends ``cum`` (rad, body axes)."""
         if len(dt) < SWAY_MIN_BLOCKS:
-            return (0.0, 0.0), None
+            return (0.0, 0.0), None, 0.0
         A = np.column_stack([np.ones_like(tk), tk])
         r = cum - A @ np.linalg.lstsq(A, cum, rcond=None)[0]
+        noise = self.ctx.imu_errors.gyro_arw_rpss ** 2 * T / 15.0
+        var_up = float(np.average((r @ up) ** 2, weights=dt))
+        yaw = math.sqrt(var_up - noise) if var_up > SWAY_NOISE_FACTOR * noise else 0.0
         r = r - np.outer(r @ up, up)
         cov = (r * dt[:, None]).T @ r / float(dt.sum())
-        noise = self.ctx.imu_errors.gyro_arw_rpss ** 2 * T / 15.0
         var = np.diag(cov)[:2]
         s = np.where(var > SWAY_NOISE_FACTOR * noise, np.sqrt(np.maximum(var - noise, 0.0)), 0.0)
-        return (float(s[0]), float(s[1])), cov - noise * np.eye(3)
+        return (float(s[0]), float(s[1])), cov - noise * np.eye(3), yaw
 
 
 def transport_heading_rad(ctx: AlignmentContext, north_speed_mps: float) -> float:
@@ -369,7 +373,10 @@ def sway_sigmas(strategy: Strategy, m: Motion, tilt_sigma_rad: float, end_turned
     :attr:`Motion.sculling_rad` when the method turns its mean vertical to the end's attitude, ``end_turned``)
     and the resolution :data:`LEVEL_RESOLUTION_RAD` in quadrature, and a ``sway`` / ``vibration`` warning when
     either is larger than the rest of the sigma (the level the method averages is not the level at the end)."""
-    sx, sy = m.sway_rad if sway else (0.0, 0.0)
+    # a levelling that turns its mean vertical to the end's attitude with the gyros' chord rate is left with half
+    # the sway's change between the start and the end (_Levelling.end_rotation): 1 / sqrt(2) of its RMS
+    k = math.sqrt(0.5) if end_turned else 1.0
+    sx, sy = (k * m.sway_rad[0], k * m.sway_rad[1]) if sway else (0.0, 0.0)
     rx, ry = m.sculling_rad if end_turned else m.end_phase_rad
     if max(sx, sy) > tilt_sigma_rad:
         strategy.warn("sway", f"level swaying: {math.degrees(sx):.2g} / {math.degrees(sy):.2g} deg RMS about "
