@@ -115,6 +115,18 @@ REINIT_REFUSALS = 25
 ODOMETER_ADAPT_WINDOW = 20
 ODOMETER_ADAPT_MIN = 10
 ODOMETER_ADAPT_RATIO = 1.2
+#: the magnetometer's azimuth bias (``mb``) through a turn (``auto``): a body-fixed field error (hard iron, the
+#: residual per-axis error ``error_sigma_nt`` the INS assumes) of one-sigma ``s`` per horizontal axis reads as
+#: an azimuth error ``s / H`` that turns with the body: after a heading change ``d`` its change ``(R(d) - I) b``
+#: has a variance ``4 sin^2(d / 2) (s / H)^2`` per axis, which a random walk in the heading,
+#: ``MAG_TURN_Q (s / H)^2 |d|``, covers for every ``d`` (the largest of ``4 sin^2(d / 2) / d`` is 1.449, at
+#: d = 2.33 rad), applied in steps of MAG_TURN_STEP_DEG of net heading change (a yaw oscillation within the
+#: step adds nothing).  Without it the ``mb`` learnt on one heading was carried as a constant into the next
+#: (population seed 1 member 1309, navigation car with a dual antenna and a magnetometer of 200 nT hard iron,
+#: rotated by 180 deg: heading 0.10 deg off at 0.008 deg, -12 sigma; 1161, industrial car turning 165 deg,
+#: -5.6 sigma)
+MAG_TURN_Q = 1.45
+MAG_TURN_STEP_DEG = 5.0
 #: s -- a run of refusals spanning this long re-initialises the filter whatever the sensor's rate, once it
 #: counts at least :data:`REINIT_MIN_REFUSALS` (the 5 s that 25 fixes span at 5 Hz; at 1 Hz the 25 took
 #: 25 s: a 40 s run of a boat that started from its track 10 deg off ended with 24 fixes refused in a row,
@@ -690,6 +702,14 @@ class _FineStrategy(Strategy):
 
     def _track(self, t, a, u, aids, roll, pitch, moving_now):
         """Course-over-ground heading once moving fast enough (a car's forward axis follows its track)."""
+        if self._phaseB is not None and not moving_now and self._lev_last_f:
+            # quiet again (a hovering multirotor settling, a car that crept and stopped): the attitude is
+            # levelled afresh from here, so the track's strapdown restarts from that level at the next motion
+            # instead of carrying the gyro bias integrated since the first motion (population seed 1 member
+            # 1736, consumer quadrotor: 9 s of a 2 deg/s bias, a 22 deg tilt error at the filter's start,
+            # and a roll 2.7 deg off at a 0.13 deg sigma at the end)
+            self._phaseB = None
+            return None
         if self._phaseB is None:
             if not (moving_now and math.isfinite(roll)):
                 return None
@@ -1388,6 +1408,10 @@ class GnssInMotion(_FineStrategy):
     heading_sources = ("given", "track")
     aids_used = ("gnss",)
     gyro_misalignment_states = True
+    # the IMU's declared gyro scale factor as states, as gnss-odometer and auto: a turn of angle A reads as
+    # A (1 + s); without them the 330 deg of turns of population seed 1 member 1514 (navigation quadrotor,
+    # 50 ppm) left the heading 0.05 deg off at a 0.006 deg sigma (-8.1 sigma; with them 0.000 +- 0.009)
+    gyro_scale_factor_states = True
 
 
 @register
@@ -1428,3 +1452,20 @@ class Auto(_FineStrategy):
     def __init__(self, ctx: AlignmentContext) -> None:
         super().__init__(ctx)
         self.nonholonomic = "odometer" in ctx.sensors
+        self._mag_ref_heading: float | None = None  # rad: the heading at the last turn step of ``mb``
+
+    def _apply_magnetometer(self, te, m, i) -> None:
+        """The magnetic update, after the azimuth bias's random walk in the heading (:data:`MAG_TURN_Q`)."""
+        f = self.filter
+        if "mb" in f.layout:
+            h = float(dcm_to_euler(f.sd.C_nb)[2])
+            if self._mag_ref_heading is None:
+                self._mag_ref_heading = h
+            d = abs(_wrap(h - self._mag_ref_heading))
+            if d >= math.radians(MAG_TURN_STEP_DEG):
+                a2 = (float(m.error_sigma_nt) / float(m.field_horizontal_nt)) ** 2
+                f.flush()
+                k = f.layout["mb"]
+                f.P[k, k] += MAG_TURN_Q * a2 * d
+                self._mag_ref_heading = h
+        super()._apply_magnetometer(te, m, i)
