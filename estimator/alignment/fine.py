@@ -133,6 +133,13 @@ MAG_TURN_STEP_DEG = 5.0
 #: 10 deg and 0.86 m/s off at 0.9 deg and 0.09 m/s, valid: population seed 1 member 141)
 REINIT_WINDOW_S = 5.0
 REINIT_MIN_REFUSALS = 5
+#: s -- a GNSS restart this soon after the previous one shows that the previous did not recover; the tilt
+#: prior doubles at each such restart, up to REINIT_MAX_TILT_DEG.  A level taken inside an acceleration that
+#: 1 Hz fixes cannot show (one fix per window) is off by a / g (population seed 1 member 82, a navigation car
+#: ramping at 1.15 m/s^2 with 1 Hz RTK: pitch 6.7 deg off at the start, the 0.5 deg restart prior never
+#: covered it, the filter restarted every 6 s for 180 s and refused 153 fixes of 183)
+REINIT_STREAK_S = 15.0
+REINIT_MAX_TILT_DEG = 10.0
 #: one-sigma of the velocity (m/s) after a re-initialisation (GNSS track, DVL or odometer)
 REINIT_VELOCITY_SIGMA_MPS = 0.5
 #: refused updates of one aiding sensor (more than accepted) that make the result invalid
@@ -486,6 +493,8 @@ class _FineStrategy(Strategy):
         self.g = float(normal_gravity(ctx.lat_rad, ctx.h_m))
         self.sources = self.possible_sources(ctx)
         self._gnss_refused_t0 = math.inf  # s -- the first GNSS fix of the current run of refusals
+        self._last_reinit_t = -math.inf  # s -- the last GNSS restart (REINIT_STREAK_S)
+        self._reinit_streak = 0  # GNSS restarts in a row that did not hold
         o = self.options
         self.zupt = o.zupt
         self.detector = StaticDetector(ctx.imu_rate_hz, o.static_window_s, e.gyro_arw_rpss, e.accel_vrw_mpsps)
@@ -1011,6 +1020,11 @@ class _FineStrategy(Strategy):
             dx[3:6] = f.sd.v_n - v
         _, _, s_lev = self._level()
         s_tilt = max(PRIOR_INFLATION * s_lev, math.radians(0.5)) if math.isfinite(s_lev) else math.radians(1.0)
+        # a restart that did not hold (the next within REINIT_STREAK_S): its tilt prior did not cover the error,
+        # so each such restart doubles it, up to REINIT_MAX_TILT_DEG
+        self._reinit_streak = self._reinit_streak + 1 if te - self._last_reinit_t < REINIT_STREAK_S else 0
+        self._last_reinit_t = te
+        s_tilt = min(s_tilt * 2.0**self._reinit_streak, max(s_tilt, math.radians(REINIT_MAX_TILT_DEG)))
         s_pos = np.sqrt(np.diag(pos.R)) + 0.05
         f.reinitialise(dx, {"pos": s_pos, "vel": REINIT_VELOCITY_SIGMA_MPS,
                             "att": [s_tilt, s_tilt, math.radians(MAX_START_HEADING_SIGMA_DEG)]},

@@ -7,10 +7,15 @@ reproduced on a short scenario, with the physics that bounds it.
 * ``gnss-inmotion`` without the gyro scale factor states (member 1514: a turn of angle A reads as A (1 + s)):
   after turning back and forth by 330 deg with a 300 ppm gyro scale factor its heading must be within 3 sigma
   (without the states the run's innovations show the unmodelled scale factor and it is flagged invalid).
+* A GNSS restart whose tilt prior does not cover the error restarts again and again (member 82: a car levelled
+  inside its 1.15 m/s^2 ramp, which 1 Hz fixes cannot show within a window, 6.7 deg off in pitch; the 0.5 deg
+  restart prior never covered it: a restart every 6 s for 180 s, 153 of 183 fixes refused).  Each restart
+  that does not hold doubles the tilt prior: the filter recovers and the fixes are accepted.
 * ``auto``'s magnetometer azimuth bias carried as a constant through a rotation (member 1309: a body-fixed hard
   iron reads as an azimuth error that turns with the body): after a 180 deg rotation, within 3 sigma (-6.6 before).
 
-Each fails without its fix: start roll 21.7 deg against a 10.4 deg bound; the turning run invalid; -6.6 sigma.
+Each fails without its fix: start roll 21.7 deg against a 10.4 deg bound; the turning run invalid; fixes
+refused all along; -6.6 sigma.
 8-25 s each (slow).
 """
 
@@ -78,3 +83,20 @@ def test_auto_magnetic_bias_turns_with_the_body():
     f = Run(validate_scenario(sc)).run()["final"]
     print(f"\nheading {f['heading_error_deg']:.4f} at {f['heading_sigma_deg']:.4f} deg ({_z(f, 'heading'):+.2f} sigma)")
     assert abs(_z(f, "heading")) < 3.0
+
+
+@pytest.mark.slow
+def test_gnss_restarts_that_do_not_hold_widen_their_tilt_prior():
+    sc = population_scenario(1, 82)
+    assert sc["gnss"]["rate_hz"] == 1 and sc["manoeuvre"][1] == {"accelerate": {"to_speed_mps": 19.5, "over_s": 17.0}}
+    sc["manoeuvre"] = sc["manoeuvre"][:3]
+    sc["duration_s"] = 80.0
+    run = Run(validate_scenario(sc))
+    res = run.run()
+    f, rej = res["final"], (run.last_estimate.extra or {}).get("rejected_by_kind", {})
+    upd = (run.last_estimate.extra or {}).get("updates", {})
+    print(f"\npitch {f['pitch_error_deg']:.3f} at {f['pitch_sigma_deg']:.3f} deg; fixes {upd} refused {rej}")
+    # before: one fix accepted per restart, the rest refused (30 accepted, 153 refused over the member's 210 s);
+    # now 37 accepted, 16 refused in the first 20 s of the ramp
+    assert upd.get("gnss-position", 0) > 2 * rej.get("gnss-position", 0)
+    assert abs(_z(f, "pitch")) < 3.0 and abs(_z(f, "roll")) < 3.0
