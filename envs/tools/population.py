@@ -25,8 +25,9 @@ is a filter whose final position error exceeds :data:`LOCKOUT_SIGMAS` times its 
 sigma and :data:`LOCKOUT_POSITION_M`, or whose velocity error exceeds ``LOCKOUT_SIGMAS``
 sigmas and :data:`LOCKOUT_VELOCITY_MPS`, or that refused more updates of an aiding sensor
 than it accepted (at least :data:`LOCKOUT_REFUSED_MIN` refused).  A run whose
-``final.warnings`` names a re-initialisation (:data:`REINIT_PATTERN`) detected its
-lock-out: it is counted as "recovered" when the criteria no longer hold at the end, as
+``final.warnings`` names a re-initialisation (:data:`REINIT_PATTERN`), or an invalid run whose
+warnings name the lock-out itself (:data:`LOCKOUT_PATTERN`: a filter with no aid to restart from),
+detected its lock-out: it is counted as "recovered" when the criteria no longer hold at the end, as
 a "detected" lock-out otherwise.
 
 Among valid runs, per strategy: the normalised RMS (error / sigma) of heading, roll and
@@ -85,6 +86,9 @@ LOCKOUT_REFUSED_MIN = 50
 CONSTRAINT_UPDATES = ("zupt", "zaru", "nhc")
 #: a warning that names a re-initialisation of the filter
 REINIT_PATTERN = re.compile(r"re-?initiali[sz]|reinit|re-?start|reset", re.IGNORECASE)
+#: a warning of an invalid result that names its lock-out (a filter with no aid to restart from, e.g. a
+#: static-update filter on a drifting hull: "... refused in a row ... (a lock-out)", "... the filter diverged")
+LOCKOUT_PATTERN = re.compile(r"lock-?out|diverged", re.IGNORECASE)
 #: default wall-time limit of one run (s)
 TIME_LIMIT_S = 120.0
 #: a worker is killed this long after its run's limit (the in-process limit did not fire)
@@ -284,7 +288,8 @@ def _finished(rec: dict, res: dict, est: Any, caught: list) -> None:
     rec["final"]["position_sigma_m"] = ps
     rec["refused_updates"] = dict(extra.get("rejected_by_kind") or {})
     rec["lockout"] = lockout_reason(final, vs, ps, extra.get("updates"), extra.get("rejected_by_kind"))
-    rec["reinit_warning"] = any(REINIT_PATTERN.search(w) for w in warn)
+    rec["reinit_warning"] = any(REINIT_PATTERN.search(w) for w in warn) or (
+        rec["status"] == "invalid" and any(LOCKOUT_PATTERN.search(w) for w in warn))
     msgs = Counter(f"{w.category.__name__}: {w.message}" for w in caught)
     rec["python_warnings"] = {"count": sum(msgs.values()), "first": [m[:200] for m, _ in msgs.most_common(3)]}
 

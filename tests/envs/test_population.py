@@ -313,3 +313,15 @@ def test_population_acceptance(ci_population):
                 assert 0.7 <= r[f"{a}_nrms"] <= 1.5, (name, a, r[f"{a}_nrms"])
                 assert r[f"{a}_within_3sigma"] >= 0.95, (name, a)
         assert r["beyond_6sigma"] == 0, name
+
+
+def test_an_invalid_run_that_names_its_lock_out_has_detected_it():
+    """Member 1591 (multi-position on a drifting boat, no aid to restart from): invalid, its warnings name the
+    lock-out; a valid run's NIS warning does not."""
+    named = ["last 41 static windows refused in a row (zero-velocity and zero-rate updates): the filter and the "
+             "still-vehicle model disagree (a lock-out), its sigma is not its error's",
+             "filter speed up to 15 m/s over 20 s of IMU-still windows from t=13 s: the vehicle travelled (a static "
+             "method needs it still) or the filter diverged; no zero-velocity update there"]
+    assert all(pop.LOCKOUT_PATTERN.search(w) for w in named)
+    assert not pop.LOCKOUT_PATTERN.search("zaru inconsistent at t=116 s: NIS 885 over the last 50 updates, "
+                                          "expected 150 (bound 300)")
