@@ -134,6 +134,11 @@ def _gyro_heading_terms(ctx: AlignmentContext, duration_s: float, g: float, k_ar
     return [e.gyro_bias_total_rps / wh, arw, abs(math.tan(ctx.lat_rad)) * _tilt_sigma(ctx, duration_s, g)]
 
 
+#: the sway-rate heading term is named in the warnings when it is at least this share of the other terms (below,
+#: it moves the sigma by under 0.5 %: an ideal IMU's sway of 1e-15 deg is no news)
+SWAY_RATE_WARN = 0.1
+
+
 def judge_heading(strategy: Strategy, m: Motion, terms: list[float], tilt_rad: float,
                   uses_rotation: bool = True, tilt_change: bool = False,
                   west_b: NDArray | None = None) -> list[float]:
@@ -170,13 +175,14 @@ def judge_heading(strategy: Strategy, m: Motion, terms: list[float], tilt_rad: f
     else:
         strategy.clear_warning("tilt-change")
     sw2 = float(west_b @ m.sway_cov_rad2 @ west_b) if west_b is not None and m.sway_cov_rad2 is not None else 0.0
-    if sw2 > 0.0 and max(m.sway_rad) > 0.0 and m.duration_s > 0:
-        term = math.sqrt(2.0 * sw2) / m.duration_s / wh
-        out.append(term)
+    term = math.sqrt(2.0 * sw2) / m.duration_s / wh if sw2 > 0.0 and max(m.sway_rad) > 0.0 and m.duration_s > 0 else 0.0
+    if term > SWAY_RATE_WARN * math.sqrt(sum(x * x for x in out)):   # a warning when it moves the sigma
         strategy.warn("sway-rate", f"level swaying {math.degrees(math.sqrt(sw2)):.2g} deg RMS about West: its change "
                       f"over the window reads as Earth rate, heading term {math.degrees(term):.2g} deg in the sigma")
     else:
         strategy.clear_warning("sway-rate")
+    if term > 0.0:
+        out.append(term)
     if tilt_rad > 0:
         out.append(abs(math.tan(ctx.lat_rad)) * tilt_rad)
     tr = transport_heading_rad(ctx, m.north_speed_mps)
