@@ -328,9 +328,20 @@ def _speed_change_rate(tt: NDArray, speed: NDArray, sigma: float) -> tuple[float
     return abs(float(speed[-1] - speed[0])) / dt, 3.0 * math.sqrt(2.0) * sigma / dt
 
 
-def _aids_say_accelerating(w: Window, aids: Mapping[str, Any]) -> bool:
+#: s -- the longest span between the two GNSS fixes that bracket a detection window for their velocity change
+#: to tell whether the window was accelerated (:func:`_aids_say_accelerating`)
+ACCEL_BRACKET_S = 2.5
+
+
+def _aids_say_accelerating(w: Window, aids: Mapping[str, Any],
+                           gnss_before: tuple[float, NDArray] | None = None) -> bool:
     """The odometer or GNSS speed changes within the window by more than 0.1 m/s^2 (and its noise):
-    levelling there would take the acceleration for a tilt (Eq. 4)."""
+    levelling there would take the acceleration for a tilt (Eq. 4).  The GNSS velocity is compared across
+    the two fixes that bracket the window (the last at or before its start, from ``gnss_before``, the
+    ``(t_s, v_n)`` of the last valid fix before this block, when the block has none; the first at or after
+    its end), at most :data:`ACCEL_BRACKET_S` apart: a 0.5 s window holds at most one fix of a 1 Hz receiver,
+    and a boat that ramped its speed at 0.7 m/s^2 under 1 Hz RTK levelled 3.9 deg off in pitch and started
+    its filter there at a 0.05 deg sigma (population seed 1, CI member 141)."""
     o = aids.get("odometer")
     if o is not None and len(o.t_s):
         sel = (o.t_s > w.t_start_s) & (o.t_s <= w.t_s) & o.valid
@@ -339,13 +350,23 @@ def _aids_say_accelerating(w: Window, aids: Mapping[str, Any]) -> bool:
             return True
     g = aids.get("gnss")
     if g is not None and len(g.t_s):
-        sel = (g.t_s > w.t_start_s) & (g.t_s <= w.t_s) & g.valid
-        v = g.v_n[sel]
-        if len(v) >= 2:
-            dt = float(g.t_s[sel][-1] - g.t_s[sel][0])
-            rate = float(np.hypot(*(v[-1, :2] - v[0, :2]))) / dt if dt > 0 else 0.0
-            if rate > max(0.1, 3.0 * math.sqrt(2.0) * float(g.velocity_sigma_mps) / max(dt, 1e-9)):
-                return True
+        ok = np.asarray(g.valid, bool) & np.all(np.isfinite(np.asarray(g.v_n, float)[:, :2]), axis=1)
+        tt = np.asarray(g.t_s, float)[ok]
+        vv = np.asarray(g.v_n, float)[ok, :2]
+        if gnss_before is not None and (not len(tt) or gnss_before[0] < tt[0]):
+            tt = np.concatenate([[gnss_before[0]], tt])
+            vv = np.vstack([np.asarray(gnss_before[1], float)[:2], vv])
+        i0 = int(np.searchsorted(tt, w.t_start_s + 1e-9, side="right")) - 1  # last fix at or before the start
+        i1 = int(np.searchsorted(tt, w.t_s - 1e-9, side="left"))  # first fix at or after the end
+        if i0 < 0:
+            i0 = int(np.searchsorted(tt, w.t_start_s, side="left"))
+        i1 = min(i1, len(tt) - 1)
+        if 0 <= i0 < i1:
+            dt = float(tt[i1] - tt[i0])
+            if 0.0 < dt <= ACCEL_BRACKET_S:
+                rate = float(np.hypot(*(vv[i1] - vv[i0]))) / dt
+                if rate > max(0.1, 3.0 * math.sqrt(2.0) * float(g.velocity_sigma_mps) / dt):
+                    return True
     return False
 
 
@@ -559,6 +580,8 @@ class _FineStrategy(Strategy):
         self._drift_n = 0
         self._drift_open = True
         self._mag_start: tuple[NDArray, float, float] | None = None
+        #: (t_s, v_n) of the last valid GNSS fix of the blocks before this one (:func:`_aids_say_accelerating`)
+        self._gnss_before: tuple[float, NDArray] | None = None
 
     # ------------------------------------------------------------------ levelling
     def _level(self) -> tuple[float, float, float]:
@@ -581,7 +604,7 @@ class _FineStrategy(Strategy):
                 self._still_var += w.omega_var
                 self._still_n += 1
             self._add_drift(w, aids)
-            if w.static and not _aids_say_accelerating(w, aids):
+            if w.static and not _aids_say_accelerating(w, aids, self._gnss_before):
                 if self._lev_last_f is False:  # a new stretch after an acceleration
                     self._lev_f[:] = 0.0
                     self._lev_T = 0.0
@@ -638,6 +661,10 @@ class _FineStrategy(Strategy):
         else:
             self._fine_stage(t, a, u, aids, windows)
         self._t = float(t[-1])
+        if g is not None and len(g.t_s):
+            ok = np.nonzero(np.asarray(g.valid, bool) & np.all(np.isfinite(np.asarray(g.v_n, float)[:, :2]), axis=1))[0]
+            if len(ok):
+                self._gnss_before = (float(g.t_s[ok[-1]]), np.asarray(g.v_n[ok[-1]], float).copy())
 
     def _coarse_stage(self, t, a, u, aids, windows) -> None:
         self._t_block_end = float(t[-1])
@@ -1031,7 +1058,7 @@ class _FineStrategy(Strategy):
         if n == 1:
             self._gnss_refused_t0 = te
         if n >= REINIT_REFUSALS or (n >= REINIT_MIN_REFUSALS
-                                    and (te - self._gnss_refused_t0) * n / (n - 1) >= REINIT_WINDOW_S):
+                                    and (te - self._gnss_refused_t0) * n / (n - 1) >= REINIT_WINDOW_S - 1e-6):
             self._reinitialise(te, g, i, items[0], n)
 
     def _reinitialise(self, te: float, g: Any, i: int, pos: meas.Measurement, n_refused: int) -> None:

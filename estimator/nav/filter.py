@@ -112,10 +112,10 @@ from scipy.linalg import expm
 from scipy.stats import chi2
 
 from alignlab.estimator.nav.kernels import normal_gravity_s, radii_s
-from alignlab.estimator.nav.strapdown import NavState, Strapdown
+from alignlab.estimator.nav.strapdown import NavState, Strapdown, exp_so3
 from alignlab.models.earth import OMEGA_IE
 from alignlab.models.jit import njit
-from alignlab.models.rotations import dcm_to_euler
+from alignlab.models.rotations import dcm_to_euler, dcm_to_rotvec
 
 #: sigma of the simulator's Gauss-Markov in-run bias per unit of datasheet bias instability
 #: (IEEE flicker floor 0.6643 / GM Allan peak 0.6174; see alignlab.models.sensors.imu)
@@ -544,8 +544,8 @@ def _cov_from_acc(lat, h, v, C, acc, P, F, Qc, i_sg, i_sa, i_ma, i_mg, gm_i, gm_
     ``wf`` (6,) receives the interval's mean body rate and specific force.  ``gm_i`` (k,) are the
     indices of the Gauss-Markov states, ``gm_tau`` (k,) their correlation times (s).  ``hold``: the
     body-to-navigation couplings of the sensor error states are linearised at ``C_hold`` (3, 3)
-    instead of the interval's attitude (:meth:`InsFilter.hold_linearization`); the specific force
-    in ``[f_n x]`` stays the interval's."""
+    instead of the interval's attitude (:meth:`InsFilter.hold_linearization`), and so is the specific
+    force of ``[f_n x]`` (``C_hold`` times the interval's mean body specific force)."""
     T = acc[_ACC_T]
     if T > 0.0:
         Cdf = acc[_ACC_CDV:_ACC_CDV + 9].copy().reshape(3, 3) / T
@@ -558,15 +558,6 @@ def _cov_from_acc(lat, h, v, C, acc, P, F, Qc, i_sg, i_sa, i_ma, i_mg, gm_i, gm_
                 wbm[c] = acc[_ACC_DTH + c] / T
             _fill_F(F, lat, h, v[0], v[1], v[2], C_hold, C_hold * fbm[None, :], C_hold * wbm[None, :],
                     i_sg, i_sa, i_ma, i_mg)
-            f0 = Cdf[0, 0] + Cdf[0, 1] + Cdf[0, 2]
-            f1 = Cdf[1, 0] + Cdf[1, 1] + Cdf[1, 2]
-            f2 = Cdf[2, 0] + Cdf[2, 1] + Cdf[2, 2]
-            F[3, 7] = -f2
-            F[3, 8] = f1
-            F[4, 6] = f2
-            F[4, 8] = -f0
-            F[5, 6] = -f1
-            F[5, 7] = f0
         else:
             _fill_F(F, lat, h, v[0], v[1], v[2], C, Cdf, Cdw, i_sg, i_sa, i_ma, i_mg)
         for j in range(gm_i.shape[0]):
@@ -836,10 +827,17 @@ class InsFilter:
         hold: population seed 1 member 13 (a hovering quadrotor, consumer IMU) took its tilt sigma to
         0.55 deg (the bias allows ~1.2 deg) and ended its hover 1.6 deg off in pitch (the classical
         inconsistency of an EKF linearised along its own moving estimate; the cure here is the
-        first-estimate Jacobian of the still stretch).  Released (False), the couplings follow the
-        attitude again: a real rotation makes the biases observable."""
+        first-estimate Jacobian of the still stretch).  The specific force of ``[f_n x]`` is held with them
+        (``C_hold f_b``): taken from the corrected estimate, it turned against the held bias coupling at each
+        tilt correction and the stop at the end of a straight drive (tactical gyros, 20 mg accelerometers)
+        took the roll sigma from 1.1 to 0.4 deg in 4 s of zero-velocity updates, 2.3 deg off.  Released
+        (False), the couplings follow the attitude again: a real rotation makes the biases observable."""
         self.flush()
         if not hold:
+            if self._hold is not None:
+                # released: the couplings jump from the held attitude to the estimate's, which the corrections
+                # of the still stretch turned (the turn of :meth:`_turn_bias_tilt`, held back until now)
+                self._turn_bias_tilt(dcm_to_rotvec(self.sd.C_nb @ self._hold.T))
             self._hold = None
         elif self._hold is None:
             self._hold = np.ascontiguousarray(self.sd.C_nb, dtype=float).copy()
@@ -1031,6 +1029,8 @@ class InsFilter:
         R_N, R_E = radii_s(lat)
         dp = dx[L["pos"]]
         sd.correct(dp[0] / (R_N + h), -dp[1] / ((R_E + h) * math.cos(lat)), dp[2], dx[L["vel"]], dx[L["att"]])
+        if self._hold is None:  # while held, the couplings do not turn with the estimate (hold_linearization)
+            self._turn_bias_tilt(dx[L["att"]])
         self.bg -= dx[L["bg"]]
         self.ba -= dx[L["ba"]]
         if "sg" in L:
@@ -1043,6 +1043,42 @@ class InsFilter:
             self.mg -= dx[L["mg"]]
         for name, e in self.aux.items():
             e -= dx[L[name]]
+
+    def _turn_bias_tilt(self, psi: NDArray) -> None:
+        """After an attitude correction ``psi`` (rad, [n]): turn the part of the attitude error that the
+        accelerometer bias explains with the estimate, ``psi <- psi + (Exp(psi_hat) - I) A ba`` with
+        ``A = P_psi,ba P_ba,ba^-1`` (``P <- T P T^T``).
+
+        Why: a body that keeps its attitude cannot tell a tilt from a horizontal accelerometer bias (Eq. 3:
+        only ``g psi - C b_a`` reaches the velocity, so the two are correlated, ``psi = A b_a + r``).  The bias
+        is fixed in the body and the relation ``A`` with it: in body axes it does not change when the
+        estimate is corrected.  ``psi`` is in [n], and left as it was, a correction turned the relation by
+        ``psi_hat`` in the filter's model (the bias's coupling ``-C b_a`` turns with ``C``, the tilt does not),
+        so that each correction read as a small rotation of the body, which separates tilt from bias: a
+        straight drive with tactical gyros and 20 mg accelerometers (its filter started in motion,
+        the first update correcting the tilt by 5 deg) ended its roll 1.6 deg off (RMS of 24 draws;
+        the bias alone allows 1.15 deg) at a 0.3 deg sigma (roll NRMS 4.2), and the consumer quadrotors of
+        population seed 1 members 928 and 194 12 and 9 sigma off (the classical inconsistency of an EKF
+        linearised along its own moving estimate: Huang, Mourikis and Roumeliotis, 'Analysis and
+        improvement of the consistency of extended Kalman filter based SLAM', ICRA 2008).  With the whole
+        of ``psi`` turned (the error in body axes, a local attitude error) the same holds for the tilt, but
+        the heading's uncertainty, fixed in [n], leaks into the tilt at every tilt correction (member 928,
+        whose heading sigma grows to 12 deg in a straight cruise, ended 18 deg off in heading); only the
+        part tied to the body-fixed bias is body-fixed."""
+        if not np.any(psi):
+            return
+        L = self.layout
+        a = L["att"]
+        b = L["ba"]
+        P = self.P
+        try:
+            A = np.linalg.solve(P[b, b], P[b, a]).T
+        except np.linalg.LinAlgError:
+            return
+        T = np.eye(self.n)
+        T[a, b] = (exp_so3(psi) - np.eye(3)) @ A
+        P = T @ P @ T.T
+        self.P = 0.5 * (P + P.T)
 
     # ------------------------------------------------------------------ output
     def attitude(self) -> tuple[float, float, float, NDArray]:

@@ -19,7 +19,7 @@ from alignlab.estimator.nav.filter import (
     van_loan,
 )
 from alignlab.estimator.nav.measurements import gnss_position
-from alignlab.estimator.nav.strapdown import NavState, Strapdown
+from alignlab.estimator.nav.strapdown import NavState, Strapdown, exp_so3
 from alignlab.models.earth import earth_rate_n, normal_gravity
 from alignlab.models.rotations import dcm_to_euler, euler_to_dcm, rotvec_to_dcm
 
@@ -247,7 +247,12 @@ def test_vector_update_equals_the_information_form():
     f.update("test", z, H, R, gate=False)
     P_post = np.linalg.inv(np.linalg.inv(P) + H.T @ np.linalg.inv(R) @ H)
     dx = P_post @ H.T @ np.linalg.solve(R, z)
-    np.testing.assert_allclose(f.P, P_post, rtol=1e-6, atol=1e-9 * np.abs(P_post).max())
+    # then the correction turns the part of the attitude error the accelerometer bias explains
+    # (InsFilter._turn_bias_tilt): psi <- psi + (Exp(psi_hat) - I) A ba, A = P_psi,ba P_ba,ba^-1
+    A = P_post[6:9, 12:15] @ np.linalg.inv(P_post[12:15, 12:15])
+    T = np.eye(n)
+    T[6:9, 12:15] = (exp_so3(dx[6:9]) - np.eye(3)) @ A
+    np.testing.assert_allclose(f.P, T @ P_post @ T.T, rtol=1e-6, atol=1e-9 * np.abs(P_post).max())
     np.testing.assert_allclose(f.nav.v_n - v0, -dx[3:6], rtol=1e-8, atol=1e-14)
     np.testing.assert_allclose(f.ba - ba0, -dx[12:15], rtol=1e-8, atol=1e-16)
     np.testing.assert_allclose(f.bg - bg0, -dx[9:12], rtol=1e-8, atol=1e-18)

@@ -11,9 +11,11 @@ alone on this hover (``tests`` below reproduce it in 40 s):
   no independent heading to tell the two apart; they are now Schmidt (consider) updates for the tilt
   and the accelerometer errors (:data:`~alignlab.estimator.alignment.fine.MAG_CONSIDER_BLOCKS`);
 * the zero-velocity updates of the still stretch were linearised along the filter's own moving estimate,
-  whose tilt change showed the horizontal bias to the vertical channel; the sensor error couplings now
-  keep the attitude of the stretch's first still window
+  whose tilt change showed the horizontal bias to the vertical channel; the sensor error couplings and the
+  specific force now keep the attitude of the stretch's first still window
   (:meth:`~alignlab.estimator.nav.filter.InsFilter.hold_linearization`).
+
+Over 12 sensor draws of the hover the tilt's normalised RMS is within [0.6, 1.5] (roll 1.0, pitch 0.88).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import pytest
 from alignlab.envs.run.runner import Run
 from alignlab.envs.scenario.schema import validate_scenario
 from alignlab.estimator.nav.filter import _joseph_update, _schmidt_update
+from tests.conftest import truth_for
 
 #: member 13 of population seed 1 (``population_toml(1, 13)``) with its plan cut to the hover
 HOVER = {
@@ -41,20 +44,34 @@ HOVER = {
 CONSUMER_ACCEL_BIAS_MG = 20.0
 
 
-def test_still_magnetometer_aided_tilt_sigma_keeps_the_accelerometer_bias_floor():
-    r = Run(validate_scenario(HOVER))
-    f = r.run()["final"]
+#: sensor draws over the hover's one truth
+HOVER_DRAWS = 12
+
+
+@pytest.mark.slow
+def test_still_magnetometer_aided_tilt_is_honest_about_the_accelerometer_bias():
+    sc = validate_scenario(HOVER)
+    truth = truth_for(sc)
     floor = math.degrees(CONSUMER_ACCEL_BIAS_MG * 9.80665e-3 / 9.78)  # Eq. 3: 1.17 deg
-    print(f"\nhover 40 s: roll {f['roll_error_deg']:+.2f}/{f['roll_sigma_deg']:.2f} "
-          f"pitch {f['pitch_error_deg']:+.2f}/{f['pitch_sigma_deg']:.2f} deg (floor {floor:.2f})")
-    assert f["heading_source"] == "magnetometer"
-    # before: pitch sigma 0.59 deg, roll 0.73 deg at 40 s (0.55 / 0.66 at the end of the 68 s hover)
-    for a in ("roll", "pitch"):
-        assert f[f"{a}_sigma_deg"] > 0.8 * floor
-        assert abs(f[f"{a}_error_deg"]) < 3.0 * f[f"{a}_sigma_deg"]
-    # the forward accelerometer bias state stays within 3 sigma of its grade (before: 32 mg at 40 s, 92 mg later)
-    ba_mg = np.asarray(r.last_estimate.extra["accel_bias_mg"])
-    assert np.all(np.abs(ba_mg[:2]) < 3.0 * CONSUMER_ACCEL_BIAS_MG)
+    z = {"roll": [], "pitch": []}
+    for k in range(HOVER_DRAWS):
+        r = Run(sc, run_index=k, truth=truth)
+        f = r.run()["final"]
+        assert f["heading_source"] == "magnetometer"
+        for a in z:
+            z[a].append(f[f"{a}_error_deg"] / f[f"{a}_sigma_deg"])
+            # a hovering quadrotor rocks in its gusts, which shows a little of the bias; not much (Eq. 3)
+            assert f[f"{a}_sigma_deg"] > 0.5 * floor
+        # the forward and lateral bias states stay within 3 sigma of the grade (before: 32 mg at 40 s, 92 mg later)
+        ba_mg = np.asarray(r.last_estimate.extra["accel_bias_mg"])
+        assert np.all(np.abs(ba_mg[:2]) < 3.0 * CONSUMER_ACCEL_BIAS_MG)
+    nrms = {a: float(np.sqrt(np.mean(np.square(v)))) for a, v in z.items()}
+    print(f"\nhover 40 s, {HOVER_DRAWS} draws: roll NRMS {nrms['roll']:.2f}, pitch NRMS {nrms['pitch']:.2f} "
+          f"(floor {floor:.2f} deg)")
+    # before both fixes: pitch sigma 0.59 deg, roll 0.73 deg at 40 s (0.55 / 0.66 at the end of the 68 s hover),
+    # 1.6 deg off; 12 draws scatter the NRMS by ~1/sqrt(24) = 20 %
+    for a in z:
+        assert 0.6 <= nrms[a] <= 1.5, a
 
 
 def test_schmidt_update_is_the_covariance_of_its_error_and_leaves_the_considered_states():
