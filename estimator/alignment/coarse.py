@@ -87,6 +87,16 @@ RESIDUAL_SLOW_S = 10.0
 #: members that rotate or drift left at most 0.06 m/s (quad-hover-typical; boat-sea-state 0.024), the boats and
 #: the quadrotor that accelerated, 14-10000 sigma off, 0.26-2.5 m/s (members 1427, 953, 1160)
 RESIDUAL_SPEED_INVALID_MPS = 0.15
+#: the residual's RMS (horizontal, m) beyond which it is no bound on the motion the fit absorbs: this share of the
+#: displacement of the heading's own shape over the window, ``Omega cos L g T^3 / 6`` (0.16 m in 12 s at 37.5S,
+#: 1.2 m in 22 s at 13S, 160 m in 120 s).  The fit's shapes (t, t^2/2, t^3/6) absorb the motion of the window's
+#: own time scale unseen (1 deg of heading per 3 mm of the t^3 shape in 12 s:
+#: tests/estimator/test_inertial_frame_displacement.py); what they leave, when it is a sizeable share of the
+#: heading's signal, says that the part they absorbed may be as large as that signal: invalid.  The CI population
+#: (seed 1, runs of 10-30 s): member 41, a quadrotor hovering against gusts for 12 s, 0.032 m (0.2 of 0.16 m), was
+#: 67 deg off at a 3.5 deg sigma; member 81, a quadrotor flying off at 3.5 m/s and stopping in 22 s, 0.64 m (0.52
+#: of 1.2 m), 125 deg off at 8.5 deg; synthetic hovers of 12 s, 0.16-0.37, 45-85 deg off at sigmas of 15-21 deg
+RESIDUAL_SIGNAL_MAX = 0.05
 
 
 def level_from_f(f_b: NDArray) -> tuple[float, float]:
@@ -563,7 +573,8 @@ class InertialFrame(Strategy):
         terms.append(K_VRW * max(e.accel_vrw_mpsps, VRW_FLOOR_MPSPS) / (wh * self._g * T**1.5))
         terms.append(e.accel_bias_instability_mps2 / T / (wh * self._g))
         mo = self._motion.motion()
-        judge_static(self, mo, self._g, uses_rotation=False)  # rotations are compensated, sway averaged
+        # rotations are compensated, sway averaged
+        judge_static(self, mo, self._g, uses_rotation=False)
         # a vehicle that turns or rocks beyond the allowance, or whose fit shows a velocity: the rotations are
         # compensated by the gyros, what is left uncompensated is the motion the fit does not explain, its
         # effect propagated from its residual (:meth:`fit_residual`).  The window of a still vehicle keeps its
@@ -579,11 +590,16 @@ class InertialFrame(Strategy):
             terms.append(res["heading_rad"])
             s_tilt = math.hypot(s_tilt, res["tilt_rad"])
             travel = res["slow_v_mps"] > RESIDUAL_SPEED_INVALID_MPS
+            signal = OMEGA_IE * math.cos(self.ctx.lat_rad) * self._g * T**3 / 6.0
+            hidden = res["rms_m"] > RESIDUAL_SIGNAL_MAX * signal
             self.warn("fit-residual", f"motion left in the inertial-frame fit: {res['rms_m']:.2g} m RMS horizontal "
                       f"residual, moving at {res['slow_v_mps']:.2g} m/s over {RESIDUAL_SLOW_S:g} s"
                       + (f" (beyond {RESIDUAL_SPEED_INVALID_MPS:g} m/s: the vehicle changed speed)" if travel else "")
+                      + (f", {res['rms_m'] / signal:.2g} of the {signal:.2g} m the Earth rotation's heading shape moves "
+                         f"over the window (beyond {RESIDUAL_SIGNAL_MAX:g}: the motion the fit absorbs unseen can "
+                         f"be as large as that signal)" if hidden else "")
                       + f"; heading term {math.degrees(res['heading_rad']):.2g} deg and level term "
-                      f"{math.degrees(res['tilt_rad']):.2g} deg in the sigmas", invalid=travel)
+                      f"{math.degrees(res['tilt_rad']):.2g} deg in the sigmas", invalid=travel or hidden)
         else:
             self.clear_warning("fit-residual")
         terms = judge_heading(self, mo, terms, 0.0, uses_rotation=False)
