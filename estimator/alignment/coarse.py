@@ -601,7 +601,17 @@ class InertialFrame(Strategy):
                       + f"; heading term {math.degrees(res['heading_rad']):.2g} deg and level term "
                       f"{math.degrees(res['tilt_rad']):.2g} deg in the sigmas", invalid=travel or hidden)
         else:
-            self.clear_warning("fit-residual")
+            # a window that neither rotated nor moved keeps its still-case sigma, but not a motion the fit absorbed
+            # unseen: a hover whose tilts stay within the allowance (tests/estimator/test_inertial_frame_displacement.py)
+            still = self.fit_residual(C_n0b0)
+            signal = OMEGA_IE * math.cos(self.ctx.lat_rad) * self._g * T**3 / 6.0
+            if still["rms_m"] > RESIDUAL_SIGNAL_MAX * signal:
+                self.warn("fit-residual", f"motion left in the inertial-frame fit: {still['rms_m']:.2g} m RMS "
+                          f"horizontal residual, {still['rms_m'] / signal:.2g} of the {signal:.2g} m the Earth "
+                          f"rotation's heading shape moves over the window (beyond {RESIDUAL_SIGNAL_MAX:g}: the motion "
+                          f"the fit absorbs unseen can be as large as that signal)", invalid=True)
+            else:
+                self.clear_warning("fit-residual")
         terms = judge_heading(self, mo, terms, 0.0, uses_rotation=False)
         if u > FIT_SPEED_ALLOWED_MPS:
             v_north = float((C_n0b0 @ self.fit_velocity_b0_mps)[0])

@@ -102,23 +102,20 @@ def test_hover_in_a_short_window_is_invalid_or_honest():
     1's CI member 41, a navigation-grade IMU there, 67 deg off at 3.5 deg, valid), 16 draws on an error-free IMU:
     heading errors of 45-85 deg, which the residual's sandwich term put at 0.06-21 deg (it sees only the motion
     the fit's t, t^2 and t^3 shapes leave: 5 of the 16 draws were valid 3.5-15 sigma off before).  Each draw is invalid, its
-    warning naming the residual's share of the heading's signal, or within 3 sigma, when the motion monitor sees
-    the rotation (the tilts) beyond its allowance; a hover that tilts less keeps the still-window sigma (draw 0
-    here: 0.51 deg of rotation, 45 deg off at 0.06 deg: a gap, see the README)."""
+    warning naming the residual's share of the heading's signal, or within 3 sigma; draw 0 tilts within the
+    rotation allowance (0.51 deg), where the residual was not even computed (45 deg off at 0.06 deg)."""
     rng = np.random.default_rng(5)
     errs, invalid = [], 0
     for _ in range(16):
         err, sig, s = _hovering(rng, 12.0, 50.0, 0.05)
         errs.append(abs(math.degrees(err)))
-        if "fit-residual" not in s.notes:  # below the rotation allowance: the still-window sigma (no residual)
-            continue
         if s.valid:
             assert abs(err) < 3.0 * sig, (math.degrees(err), math.degrees(sig), s.notes)
         else:
             invalid += 1
             assert any("heading shape moves" in m for m, _ in s.notes.values()), s.notes
     assert max(errs) > 10.0, errs  # the case is the one of member 41: the hover spoils the heading
-    assert invalid >= 14, (invalid, errs)
+    assert invalid >= 15, (invalid, errs)
 
 
 @pytest.mark.slow
