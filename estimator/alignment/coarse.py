@@ -573,8 +573,7 @@ class InertialFrame(Strategy):
         terms.append(K_VRW * max(e.accel_vrw_mpsps, VRW_FLOOR_MPSPS) / (wh * self._g * T**1.5))
         terms.append(e.accel_bias_instability_mps2 / T / (wh * self._g))
         mo = self._motion.motion()
-        # rotations are compensated, sway averaged
-        judge_static(self, mo, self._g, uses_rotation=False)
+        judge_static(self, mo, self._g, uses_rotation=False)  # rotations are compensated, sway averaged
         # a vehicle that turns or rocks beyond the allowance, or whose fit shows a velocity: the rotations are
         # compensated by the gyros, what is left uncompensated is the motion the fit does not explain, its
         # effect propagated from its residual (:meth:`fit_residual`).  The window of a still vehicle keeps its
