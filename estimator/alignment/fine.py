@@ -331,6 +331,12 @@ def _speed_change_rate(tt: NDArray, speed: NDArray, sigma: float) -> tuple[float
 #: s -- the longest span between the two GNSS fixes that bracket a detection window for their velocity change
 #: to tell whether the window was accelerated (:func:`_aids_say_accelerating`)
 ACCEL_BRACKET_S = 2.5
+#: m/s^2 -- the velocity change rate across bracketing fixes that marks a window accelerated (the within-window
+#: test's 0.1).  It also stops some boats in sea state 4 and a hovering quadrotor under 1 Hz fixes from levelling
+#: (population seed 1 members 718, 1221, 1264: invalid, "the filter never started", valid before at 2.0, 3.7 and
+#: 0.05 sigma); at 0.25 member 1264 levelled from the windows left between its wave accelerations and ended
+#: 10.6 sigma off in roll, valid: a level that may be wrong is not taken
+ACCEL_BRACKET_MPS2 = 0.1
 
 
 def _aids_say_accelerating(w: Window, aids: Mapping[str, Any],
@@ -356,6 +362,13 @@ def _aids_say_accelerating(w: Window, aids: Mapping[str, Any],
         if gnss_before is not None and (not len(tt) or gnss_before[0] < tt[0]):
             tt = np.concatenate([[gnss_before[0]], tt])
             vv = np.vstack([np.asarray(gnss_before[1], float)[:2], vv])
+        inside = (tt > w.t_start_s) & (tt <= w.t_s)
+        if np.count_nonzero(inside) >= 2:  # the window's own fixes
+            dt = float(tt[inside][-1] - tt[inside][0])
+            d = vv[inside][-1] - vv[inside][0]
+            if dt > 0.0 and float(np.hypot(*d)) / dt > max(0.1, 3.0 * math.sqrt(2.0) * float(g.velocity_sigma_mps) / dt):
+                return True
+            return False
         i0 = int(np.searchsorted(tt, w.t_start_s + 1e-9, side="right")) - 1  # last fix at or before the start
         i1 = int(np.searchsorted(tt, w.t_s - 1e-9, side="left"))  # first fix at or after the end
         if i0 < 0:
@@ -365,7 +378,7 @@ def _aids_say_accelerating(w: Window, aids: Mapping[str, Any],
             dt = float(tt[i1] - tt[i0])
             if 0.0 < dt <= ACCEL_BRACKET_S:
                 rate = float(np.hypot(*(vv[i1] - vv[i0]))) / dt
-                if rate > max(0.1, 3.0 * math.sqrt(2.0) * float(g.velocity_sigma_mps) / dt):
+                if rate > max(ACCEL_BRACKET_MPS2, 3.0 * math.sqrt(2.0) * float(g.velocity_sigma_mps) / dt):
                     return True
     return False
 
