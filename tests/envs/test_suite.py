@@ -26,10 +26,37 @@ def _props(tc) -> dict:
     return {p.get("name"): p.get("value") for p in tc.iter("property")}
 
 
+#: the instability row's Monte Carlo in CI: 50 draws at 30 % instead of the built-in's 150 at 15 % (the
+#: 150-draw row cost 3/4 of this test, about 225 CPU-s; ``alignlab suite paper --junit`` runs it as built).
+#: The RMS of N draws has a relative sampling uncertainty of 1/sqrt(2N): 10 % at 50, so 30 % is 3 sigma, and
+#: a sigma off by a factor 2 (RMS +100 % or -50 %) still fails; the first 50 draws measure 0.03254 deg against
+#: the budget's 0.03707 (-12.2 %; 150 draws: about -10 %).  An RMS has no sign: the signed rows are Table 1's.
+PAPER_MC_RUNS, PAPER_MC_TOL = 50, 0.30
+
+
+def _paper_folder(tmp_path: Path) -> Path:
+    """The built-in paper suite, copied, with the instability row at PAPER_MC_RUNS draws / PAPER_MC_TOL."""
+    import tomllib
+
+    import tomli_w
+
+    from alignlab.envs.tools.suite import builtin_suites
+
+    folder = tmp_path / "paper"
+    folder.mkdir()
+    for f in sorted(builtin_suites()["paper"].glob("*.toml")):
+        d = tomllib.loads(f.read_text())
+        if f.stem == "east-gyro-bias-instability":
+            assert d["expect"]["runs"] == 150 and d["expect"]["budget_rel_tol"] == 0.15  # the built-in row
+            d["expect"].update(runs=PAPER_MC_RUNS, budget_rel_tol=PAPER_MC_TOL)
+        (folder / f.name).write_text(tomli_w.dumps(d))
+    return folder
+
+
 @pytest.mark.slow
 def test_paper_suite_passes(tmp_path, capsys):
     junit = tmp_path / "paper.xml"
-    code = main(["suite", "paper", "--jobs", "2", "--junit", str(junit)])
+    code = main(["suite", str(_paper_folder(tmp_path)), "--jobs", "2", "--junit", str(junit)])
     out = capsys.readouterr().out
     assert code == 0, out
     assert "0 failed" in out and "predicted" in out and "simulated" in out
@@ -51,12 +78,22 @@ def test_paper_suite_passes(tmp_path, capsys):
     assert float(p["simulated_heading_error_deg"]) == pytest.approx(0.99113, rel=0.02)
     assert float(_props(cases["paper-north-speed"])["simulated_heading_error_deg"]) > 0
     # multi-position removes the fixed 0.15 deg gyrocompass bias error: what is left is the instability row,
-    # a one-sigma value: the heading RMS over 150 draws within 15 % of the budget's total (Monte Carlo expect)
+    # a one-sigma value: the heading RMS over the draws within PAPER_MC_TOL of the budget's total (Monte Carlo
+    # expect; the built-in's 150 draws at 15 %: `alignlab suite paper`)
     p = _props(cases["paper-east-gyro-bias-instability"])
     assert set(p) == {"predicted_heading_deg", "simulated_heading_error_deg", "threshold"}  # JUnit format unchanged
     pred, rms = float(p["predicted_heading_deg"]), float(p["simulated_heading_error_deg"])
-    assert 0.02 < pred < 0.04 and abs(rms - pred) <= 0.15 * pred, (pred, rms)
-    assert "RMS/150 rel 15%" in p["threshold"] and "Monte Carlo 150 runs: heading RMS" in out
+    assert 0.02 < pred < 0.04 and abs(rms - pred) <= PAPER_MC_TOL * pred, (pred, rms)
+    assert (f"RMS/{PAPER_MC_RUNS} rel {PAPER_MC_TOL:.0%}" in p["threshold"]
+            and f"Monte Carlo {PAPER_MC_RUNS} runs: heading RMS" in out)
+
+
+def test_paper_is_a_builtin_suite():
+    """`alignlab suite paper` resolves to the built-in folder (the full suite is the slow test above)."""
+    from alignlab.envs.tools.suite import builtin_suites, collect
+
+    files = collect(["paper"])
+    assert {p.parent for p, _ in files} == {builtin_suites()["paper"]} and len(files) >= 8
 
 
 def _short(name: str, **kw) -> dict:
