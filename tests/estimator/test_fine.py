@@ -110,9 +110,15 @@ def reference_mc(method: str) -> dict:
     return _MC[method]
 
 
+#: the static-fine and multi-position Monte Carlos are read again by the two-position test: one xdist worker
+#: (a split recomputed both, 50 draws each, about 30 s)
+TWO_POSITION_GROUP = "honesty-two-position"
+
+
 def _honesty_params() -> list:
     """One case per method; a method and the one whose draws it may share run on the same xdist worker."""
     group = {m: f"honesty-{b}" for m, b in SAME_FILTER.items()} | {b: f"honesty-{b}" for b in SAME_FILTER.values()}
+    group |= {"static-fine": TWO_POSITION_GROUP, "multi-position": TWO_POSITION_GROUP}
     return [pytest.param(m, marks=pytest.mark.xdist_group(name=group[m])) if m in group else m for m in REFERENCE]
 
 
@@ -159,6 +165,7 @@ def test_static_fine_honest_and_on_budget_at_60_south():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group(name=TWO_POSITION_GROUP)
 def test_two_position_removes_the_east_gyro_bias_repeatability():
     """Single position: heading error follows the East gyro bias repeatability (Eq. 16);
     0/180 deg: it follows the bias instability (Eq. 17, with the ARW averaging of Eq. 40)."""

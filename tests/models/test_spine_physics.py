@@ -130,16 +130,17 @@ def _heading_rms(sc, runs=8):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method", ["inertial-frame", "gyrocompass"])
-def test_engine_idle_vibration(method, record_property):
+def test_engine_idle_vibration(record_property):
     """Engine idling, navigation-grade IMU, 300 s: inertial-frame stays within 1.5x of its
-    engine-off result (RMS over the same 8 sensor draws); gyrocompass is reported."""
-    common = dict(duration_s=300.0, manoeuvre=[{"hold_s": 300.0}], imu={"grade": "navigation", "rate_hz": 200},
-                  strategy={"method": method})
-    off = _heading_rms(make_scenario(vehicle={"kind": "car", "heading_deg": 30.0}, **common))
-    idle = _heading_rms(make_scenario(vehicle={"kind": "car", "heading_deg": 30.0, "engine_idle": True}, **common))
-    record_property(f"{method}_heading_rms_deg_engine_off", off)
-    record_property(f"{method}_heading_rms_deg_engine_idle", idle)
-    print(f"{method}: heading RMS engine off {off:.4f} deg, idling {idle:.4f} deg, ratio {idle / off:.2f}")
-    if method == "inertial-frame":
-        assert idle <= 1.5 * off
+    engine-off result (RMS over the same 8 sensor draws); gyrocompass is reported.  One test for
+    both methods: the two 300 s truths (engine off, idling) are simulated once for both."""
+    for method in ("inertial-frame", "gyrocompass"):
+        common = dict(duration_s=300.0, manoeuvre=[{"hold_s": 300.0}], imu={"grade": "navigation", "rate_hz": 200},
+                      strategy={"method": method})
+        off = _heading_rms(make_scenario(vehicle={"kind": "car", "heading_deg": 30.0}, **common))
+        idle = _heading_rms(make_scenario(vehicle={"kind": "car", "heading_deg": 30.0, "engine_idle": True}, **common))
+        record_property(f"{method}_heading_rms_deg_engine_off", off)
+        record_property(f"{method}_heading_rms_deg_engine_idle", idle)
+        print(f"{method}: heading RMS engine off {off:.4f} deg, idling {idle:.4f} deg, ratio {idle / off:.2f}")
+        if method == "inertial-frame":
+            assert idle <= 1.5 * off
