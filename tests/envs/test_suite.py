@@ -4,6 +4,7 @@ unreachable)."""
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
@@ -185,6 +186,21 @@ def _suite_json(argv: list[str], capsys) -> tuple[int, dict]:
 
 @pytest.mark.slow
 def test_monte_carlo_expect_passes_and_fails_when_the_budget_is_off(write_scenario, capsys, monkeypatch, tmp_path):
+    from alignlab.envs.tools import suite
+
+    # the five suite calls below check one set of 200 draws (the same truth and sensor seeds: "expect" and the
+    # name draw nothing); the draws are simulated by the first call and handed to the others
+    draws: dict = {}
+    simulate = suite.run_monte_carlo
+
+    def run_once(sc, runs, **kw):
+        key = json.dumps([{k: v for k, v in sc.raw.items() if k not in ("expect", "name")}, runs],
+                         sort_keys=True, default=str)
+        if key not in draws:
+            draws[key] = simulate(sc, runs, **kw)
+        return copy.deepcopy(draws[key])
+
+    monkeypatch.setattr(suite, "run_monte_carlo", run_once)
     p = write_scenario(_mc(), "mc.toml")
     code, d = _suite_json([str(p)], capsys)
     c = d["cases"][0]
@@ -203,8 +219,6 @@ def test_monte_carlo_expect_passes_and_fails_when_the_budget_is_off(write_scenar
     assert set(props) == {"predicted_heading_deg", "simulated_heading_error_deg", "threshold"}
     assert float(props["simulated_heading_error_deg"]) == pytest.approx(h["rms_deg"])
     # a budget 30 % too high or too low fails (the simulated RMS is within 3 % of the true budget)
-    from alignlab.envs.tools import suite
-
     orig = suite.scenario_budget
     for k in (1.3, 0.7):
         def off(sc, method=None, k=k):
@@ -229,6 +243,7 @@ def test_monte_carlo_expect_passes_and_fails_when_the_budget_is_off(write_scenar
     assert r["predicted_deg"] == pytest.approx(math.degrees(math.hypot(0.05e-3 * 9.80665 / 9.806198, 0.05e-3)),
                                                rel=0.02)
     assert abs(r["diff_rel"]) <= 0.15
+    assert len(draws) == 1  # the five calls shared one Monte Carlo
 
 
 def test_run_with_runs_applies_the_monte_carlo_expect(write_scenario, capsys):
