@@ -23,6 +23,7 @@ from tests.conftest import truth_for
 from tests.estimator.test_fine import variant_of
 
 TAU_W = 3000.0  # s: warm-up time constant, 10 x the window
+WARMUP_DRAWS = 15
 
 
 def paper(name: str) -> dict:
@@ -44,11 +45,15 @@ def _draws(d: dict, n: int):
 @pytest.mark.slow
 def test_warmup_inertial_frame_heading_follows_eq30_31():
     """Per draw: heading error = bdot_N / (Omega cos L g) (Eq. 30), bdot_N the drawn warm-up's mean North
-    derivative over the 300 s window, within 20 %; 30 draws of a 1.5 mg / 3000 s transient (0.5 ug/s)."""
+    derivative over the 300 s window, within 20 %; WARMUP_DRAWS draws of a 1.5 mg / 3000 s transient (0.5 ug/s).
+
+    Each draw is held to its own prediction (not a sampling statistic): 15 draws (30 before; half the cost)
+    still hold predictions of both signs above 0.1 deg, so a sign error (every big draw off by 200 %) or a
+    factor 2 in Eq. 30 (50 % or 100 % off) fails the 20 % per-draw check."""
     d = variant_of(paper("north-accel-bias-derivative"),
                    imu={"accel": {"warmup_mg": 1.5, "warmup_time_s": TAU_W}})
     d["imu"]["accel"].pop("bias_drift_mgps")
-    sc, draws = _draws(d, 30)
+    sc, draws = _draws(d, WARMUP_DRAWS)
     T = float(sc.duration_s)
     lat = sc.lat_rad
     psi = math.radians(sc.vehicle.heading_deg)
@@ -59,11 +64,11 @@ def test_warmup_inertial_frame_heading_follows_eq30_31():
         pred.append(math.degrees(B.eq30_heading_error_from_accel_bias_drift_rad(n_comp, lat, sc.site.height_m)))
         err.append(fin["heading_error_deg"])
     err, pred = np.array(err), np.array(pred)
-    print(f"\nwarm-up, 30 draws: heading RMS {_rms(err):.4f} deg, Eq. 30 on the drawn derivatives {_rms(pred):.4f} deg, "
+    print(f"\nwarm-up, {WARMUP_DRAWS} draws: heading RMS {_rms(err):.4f} deg, Eq. 30 on the drawn derivatives {_rms(pred):.4f} deg, "
           f"slope {float(err @ pred / (pred @ pred)):.3f}, worst |err / pred - 1| "
           f"{np.max(np.abs(err[np.abs(pred) > 0.1] / pred[np.abs(pred) > 0.1] - 1)):.3f}")
-    # the transient is a real random draw: sizeable predictions, of both signs
-    assert np.sqrt(np.mean(pred**2)) > 0.2 and pred.min() < 0 < pred.max()
+    # the transient is a real random draw: sizeable predictions, of both signs (each sign above 0.1 deg)
+    assert np.sqrt(np.mean(pred**2)) > 0.2 and pred.min() < -0.1 and pred.max() > 0.1
     big = np.abs(pred) > 0.1
     np.testing.assert_allclose(err[big], pred[big], rtol=0.20)
     # over the draws: RMS and least-squares slope within 20 %
