@@ -119,6 +119,13 @@ def make_scenario(**sections):
     return validate_scenario(scenario_dict(**sections))
 
 
+#: built-in scenarios whose full truth two test files read through :func:`truth_for`, and the xdist group that
+#: puts those tests on one worker (the truth is simulated once): the guard's full run (tests/models/test_guard.py)
+#: and the closed loop's drive (tests/estimator/test_closed_loop.py) or boat-sea-state's expect
+#: (tests/estimator/test_honest_static.py)
+TRUTH_GROUPS = {"car-drive-free-inertial": "truth:car-drive-free-inertial", "boat-sea-state": "truth:boat-sea-state"}
+
+
 def truth_for(sc):
     """Physics-rate truth of a scenario, simulated once per test session and reused.
 

@@ -17,9 +17,11 @@ from alignlab.estimator.nav.strapdown import NavState, Strapdown
 from alignlab.models import earth
 from alignlab.models.rotations import dcm_to_rotvec
 from alignlab.models.sensors.imu import ImuModel
-from tests.conftest import truth_for
+from tests.conftest import TRUTH_GROUPS, truth_for
 
 ATT_DEG, VEL_MPS, POS_M = 0.001, 0.02, 2.0
+#: on the xdist worker of the guard's full run of the same drive (tests/models/test_guard.py): one truth for both
+pytestmark = pytest.mark.xdist_group(name=TRUTH_GROUPS["car-drive-free-inertial"])
 
 
 @pytest.fixture(scope="module")

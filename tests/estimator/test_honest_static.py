@@ -10,7 +10,7 @@ import pytest
 from alignlab.envs.run.runner import Run
 from alignlab.estimator.alignment.motion import transport_heading_rad
 from alignlab.models.earth import OMEGA_IE
-from tests.conftest import make_scenario, truth_for
+from tests.conftest import TRUTH_GROUPS, make_scenario, truth_for
 
 
 def _final(sc) -> dict:
@@ -173,6 +173,7 @@ def test_inertial_frame_still_catches_a_vehicle_that_wanders(case):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group(name=TRUTH_GROUPS["boat-sea-state"])  # the guard's full run shares the truth
 def test_boat_sea_state_passes_its_expect():
     """Built-in boat-sea-state (the launch drifting in sea state 4, 600 s, waves abeam): inertial-frame is valid,
     -0.011 deg at a 0.11 deg sigma (was 'no usable heading', a 1055 deg sigma from 33 deg of yaw rocking)."""
@@ -180,7 +181,7 @@ def test_boat_sea_state_passes_its_expect():
     from alignlab.envs.scenario.schema import load_scenario
 
     sc = load_scenario("boat-sea-state")
-    res = Run(sc).run()
+    res = Run(sc, truth=truth_for(sc)).run()
     assert expect_block(sc, res)["expect"]["passed"], res["final"]
     f = res["final"]
     assert f["valid"] is True and abs(f["heading_error_deg"]) < 3.0 * f["heading_sigma_deg"] < 0.5, f

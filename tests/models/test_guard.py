@@ -18,7 +18,7 @@ from alignlab.models.vehicles.boat import Boat
 from alignlab.models.vehicles.car import Car
 from alignlab.models.vehicles.manoeuvres import parse_manoeuvres
 from alignlab.models.vehicles.quadrotor import Quadrotor
-from tests.conftest import make_scenario
+from tests.conftest import TRUTH_GROUPS, make_scenario, truth_for
 
 
 def _plan(seconds=60.0):
@@ -143,11 +143,21 @@ def _builtin_files():
 
 def _truth_through(path, duration_s=None):
     """Simulate the truth of a built-in scenario (to ``duration_s``, default its own): the guard is
-    evaluated on the truth, so the sensors and the strategy need not run."""
+    evaluated on the truth, so the sensors and the strategy need not run.  A full truth another test
+    reads too (:data:`tests.conftest.TRUTH_GROUPS`) is simulated through the session's truth cache."""
     sets = [] if duration_s is None else [f"duration_s={duration_s}"]
     sc = load_scenario(str(path), sets, None)
+    if duration_s is None and path.stem in TRUTH_GROUPS:
+        truth_for(sc)
+        return
     for _ in simulate_truth(sc).chunks:
         pass
+
+
+def _full_runs() -> list:
+    """Every built-in scenario; those whose full truth another test reads run on that test's xdist worker."""
+    return [pytest.param(p, id=p.stem, marks=pytest.mark.xdist_group(name=TRUTH_GROUPS[p.stem]))
+            if p.stem in TRUTH_GROUPS else pytest.param(p, id=p.stem) for p in _builtin_files()]
 
 
 @pytest.mark.parametrize("path", _builtin_files(), ids=lambda p: p.stem)
@@ -157,7 +167,7 @@ def test_builtin_scenarios_start_clear_of_the_guard(path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path", _builtin_files(), ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", _full_runs())
 def test_builtin_scenarios_run_clear_of_the_guard(path):
     """Each built-in scenario's truth, once, to its end (boat-sea-state capsized at 398 s before the hulls)."""
     _truth_through(path)
