@@ -31,7 +31,7 @@ def _props(tc) -> dict:
 #: 150-draw row cost 3/4 of this test, about 225 CPU-s; ``alignlab suite paper --junit`` runs it as built).
 #: The RMS of N draws has a relative sampling uncertainty of 1/sqrt(2N): 10 % at 50, so 30 % is 3 sigma, and
 #: a sigma off by a factor 2 (RMS +100 % or -50 %) still fails; the first 50 draws measure 0.03254 deg against
-#: the budget's 0.03707 (-12.2 %; 150 draws: about -10 %).  An RMS has no sign: the signed rows are Table 1's.
+#: the budget's 0.03707 (-12.2 %; the 150 draws: 0.03533, -4.7 %).  An RMS has no sign: the signed rows are Table 1's.
 PAPER_MC_RUNS, PAPER_MC_TOL = 50, 0.30
 
 
