@@ -4,8 +4,7 @@ CI policy (``CI=true``, as ``.ci/run`` is run): the real data in ``../shared`` m
 test that skips fails instead, unless its reason is a fact of the machine listed in
 :data:`MACHINE_SKIPS` (no OpenGL/EGL for rendering). Locally, tests that need ``../shared`` skip with
 the reason. Each test session compiles the numba kernels into a fresh cache folder (set before any
-kernel module is imported), so a stale cache can never hide a changed kernel; under xdist (the whole suite,
-``-n 2``) the kernels are compiled into it once before the workers start (tests/warm_kernels.py).
+kernel module is imported), so a stale cache can never hide a changed kernel.
 """
 
 from __future__ import annotations
@@ -34,29 +33,6 @@ os.environ.setdefault("ALIGNLAB_CACHE_DIR", tempfile.mkdtemp(prefix="alignlab-ca
 def pytest_sessionstart(session):
     if IN_CI and not SHARED.is_dir():
         raise pytest.UsageError(f"CI=true but {SHARED} is absent: the tests on real data cannot run")
-    _warm_kernels(session.config)
-
-
-def _warm_kernels(config) -> None:
-    """The whole suite on xdist workers (``pytest -n 2``, the README's command): compile the numba kernels
-    into the session's fresh cache first (tests/warm_kernels.py, two processes), then start the workers
-    (xdist starts them in its own, later, ``pytest_sessionstart``).  Without it both workers and the
-    process pools of the first tests compiled the same kernels at once.  A failed warm-up is only slower."""
-    import subprocess
-    import sys
-    import time
-
-    if hasattr(config, "workerinput") or not (config.getoption("numprocesses", None) or 0):
-        return
-    if config.args_source != pytest.Config.ArgsSource.TESTPATHS:  # a few tests: compile what they use
-        return
-    t0 = time.perf_counter()
-    root = Path(__file__).resolve().parents[1]
-    procs = [subprocess.Popen([sys.executable, "-m", "tests.warm_kernels", g], cwd=root,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for g in ("car", "sea-air")]
-    codes = [p.wait() for p in procs]
-    print(f"\nnumba kernels compiled into {os.environ['NUMBA_CACHE_DIR']} in {time.perf_counter() - t0:.0f} s"
-          + ("" if not any(codes) else f" (a warm-up process failed: exit {codes}; the workers compile instead)"))
 
 
 @functools.cache
