@@ -65,7 +65,7 @@ from alignlab.estimator.alignment.strategies import AlignmentContext, Estimate, 
 from alignlab.estimator.nav.strapdown import NavState, Strapdown, as_increments
 from alignlab.models.earth import OMEGA_IE, normal_gravity, radii
 from alignlab.models.errors import ConfigError
-from alignlab.models.rotations import dcm_to_euler, euler_to_dcm
+from alignlab.models.rotations import dcm_to_euler, dcm_to_rotvec, euler_to_dcm
 from alignlab.models.units import G0_MPS2
 
 if TYPE_CHECKING:
@@ -162,6 +162,14 @@ STATIC_KINDS = ("zupt", "zaru", "still-vertical-rate")
 #: the innovation's covariance (its gate and the heading's gain know the tilt's uncertainty) and their
 #: covariance stays true.
 MAG_CONSIDER_BLOCKS = ("pos", "vel", "ba", "sa", "ma", "sg", "mg")
+#: the states a dual-antenna heading update considers (as :data:`MAG_CONSIDER_BLOCKS`; its own mounting state
+#: it corrects): the baseline's azimuth sees the tilt only through the baseline's elevation (``tan`` of it, the
+#: slope's pitch for a fore-aft baseline), a tilt that a heading error of ``tan(elev)`` times it equals, and the
+#: receiver's vertical relative error reads as a tilt.  Taken as tilt information, the dual-antenna updates of
+#: population seed 1 member 380 (a consumer car on a 3.4 deg slope, 43 mg accelerometers, magnetometer and
+#: dual antenna) took its roll sigma from 12 deg to 0.7 deg in 2 s of the first hold, linearised at a pitch
+#: 3.7 deg off, and it ended 1.55 deg off at a 0.22 deg sigma (7 sigma)
+DUAL_ANTENNA_CONSIDER_BLOCKS = MAG_CONSIDER_BLOCKS
 #: the measurement kinds applied as Schmidt updates, whose NIS window only warns (:meth:`_FineStrategy._consistency_verdict`)
 SCHMIDT_KINDS = ("magnetometer",)
 #: correlation time of the in-run biases (s) when neither the options nor the IMU model give one
@@ -190,6 +198,16 @@ STATIC_LOCKOUT_WINDOWS = 10
 #: the rotation, the zero-rate update of the same window was refused again and the velocity diverged again
 #: within a second (member 1875: 90 re-initialisations, pitch 52 sigma off)
 STILL_FAST_S = 3.0
+#: s -- IMU-still windows in a row with the filter's speed over :data:`ZUPT_SPEED_MPS` (no still update taken)
+#: after which a multi-position filter restarts (:attr:`StaticFine.restarts_still`) from the still vehicle
+#: (:meth:`StaticFine._restart_still`): the velocity of the still (or drifting) vehicle, the position where it
+#: was last still plus the drift since, the level of the window's specific force and the horizontal gyro bias
+#: back to its prior.  The velocity alone (above) did not hold: the tilt and the bias that had diverged with it
+#: drove it off again.  Population seed 1 member 1591 (a consumer boat drifting in sea state 1 through a
+#: 180 deg multi-position rotation: its wave rotation refused the zero-rate updates and the velocity diverged)
+#: ended 1354 m and 64 m/s off at sigmas of 120 m and 6 m/s, invalid and locked out.  The result stays invalid
+#: (:data:`STILL_FAST_S`): the restart recovers the navigation, not the alignment's assumption
+STILL_RESTART_S = 3.0
 
 
 # --------------------------------------------------------------------------- static detection
@@ -1144,7 +1162,9 @@ class _FineStrategy(Strategy):
             return  # time-correlated relative error: one update per correlation time
         self._last_da_t = te
         f = self.filter
-        f.update(*meas.baseline_heading(f, float(d.heading_rad[i]), float(d.sigma_rad[i]), d.baseline_b))
+        Pi = f.gain_projection(DUAL_ANTENNA_CONSIDER_BLOCKS, {"att": (0.0, 0.0, 1.0), "bg": f.sd.C_nb[2]})
+        f.update(*meas.baseline_heading(f, float(d.heading_rad[i]), float(d.sigma_rad[i]), d.baseline_b),
+                 gain_projection=Pi)
 
     def _apply_magnetometer(self, te, m, i) -> None:
         mb = np.asarray(m.m_b_nt[i], float)
@@ -1305,6 +1325,13 @@ class StaticFine(_FineStrategy):
     #: the inner coarse method's causes that concern the data, whatever the heading source (the others,
     #: about its heading, pass on only when that heading starts the filter)
     COARSE_MOTION_CAUSES = ("rotation", "speed", "acceleration")
+    #: restart from the still vehicle when the filter's velocity diverged in IMU-still windows
+    #: (:meth:`_restart_still`).  Not here: static-fine's fast still windows are as often a vehicle travelling at a
+    #: constant velocity (which the IMU cannot tell from a diverged filter), and a restart to zero velocity turned
+    #: four such members of population seed 1 (cars driven under static-fine: 391, 1371, 1542, 1843) into lock-outs,
+    #: their filters having tracked the motion before.  Multi-position's rotations are in place by its premise, and
+    #: its fast still windows follow a rotation whose zero-velocity update the gate refused (:meth:`MultiPosition._apply_zupt`)
+    restarts_still = False
 
     def __init__(self, ctx: AlignmentContext) -> None:
         super().__init__(ctx)
@@ -1322,6 +1349,12 @@ class StaticFine(_FineStrategy):
         #: s -- the start of the data (the site is where the vehicle was then); the drift applied to the start
         self._t_first = _NAN
         self._drift_placed = False
+        #: s of IMU-still windows in a row without a still update and the filter too fast (STILL_RESTART_S)
+        self._fast_run_s = 0.0
+        #: where the filter was still last: (t s, lat rad, lon rad, h m, position one-sigma (3,) m), or None
+        self._still_at: tuple[float, float, float, float, NDArray] | None = None
+        self._still_restarts = 0
+        self._still_restart_first = (_NAN, _NAN)
 
     def _coarse_estimate(self) -> Estimate:
         """The inertial-frame coarse estimate with its heading sigma at least the term of the motion its fit leaves
@@ -1379,16 +1412,74 @@ class StaticFine(_FineStrategy):
         ok = f.update_stack([meas.zero_velocity(f, self.options.zupt_sigma_mps, self._v_ref_n),
                              meas.zero_rate(f, w.omega_b, 2.0 * w.omega_var, self._v_ref_n)], joint=True)
         if all(ok):
-            self._aid_ok_t["zero-velocity"] = te
+            self._still_ok(te)
         # a still body: the sensor error couplings keep the attitude of the stretch's first still window
         f.hold_linearization(all(ok))
 
+    def _still_ok(self, te: float) -> None:
+        """A still update taken at ``te``: the filter is where the still vehicle is (the restart's position)."""
+        f = self.filter
+        self._aid_ok_t["zero-velocity"] = te
+        self._fast_run_s = 0.0
+        sd = f.sd
+        self._still_at = (te, sd.lat_rad, sd.lon_rad, sd.h_m, np.sqrt(np.diag(f.P)[f.layout["pos"]]))
+
     def _fast_still(self, te: float, w: Window, speed: float) -> None:
-        """An IMU-still window in which the filter moves at ``speed`` (m/s): counted for the verdict."""
+        """An IMU-still window in which the filter moves at ``speed`` (m/s): counted for the verdict, and
+        :data:`STILL_RESTART_S` of them in a row restart the filter (:meth:`_restart_still`)."""
         if not math.isfinite(self._fast_still_t):
             self._fast_still_t = w.t_start_s
         self._fast_still_s += w.T
         self._fast_still_mps = max(self._fast_still_mps, speed)
+        self._fast_run_s += w.T
+        if self.restarts_still and self._fast_run_s >= STILL_RESTART_S - 1e-9:
+            self._restart_still(te, w, speed)
+
+    def _restart_still(self, te: float, w: Window, speed: float) -> None:
+        """Restart the filter from the still vehicle after its velocity diverged (a lock-out of the still
+        updates): the velocity of the still vehicle (zero or the declared drift), 0.5 m/s; the position where
+        the filter was last still (:meth:`_still_ok`) plus the drift since, its sigma then plus
+        :data:`DRIFT_SIGMA_MPS` (or the zero-velocity sigma) times the time since (without a still epoch: kept,
+        its sigma grown by the speed times the time since the start); roll and pitch levelled from the window's
+        mean specific force (Eq. 2-4) at the start prior's tilt sigma (:data:`PRIOR_INFLATION` times the
+        accelerometer's), the heading kept; the gyro bias sigma at least its prior (it took the divergence).
+        One warning counts the restarts."""
+        f = self.filter
+        sd = f.sd
+        self._fast_run_s = 0.0
+        v_ref = np.zeros(3) if self._v_ref_n is None else self._v_ref_n
+        dx = np.zeros(9)
+        dx[3:6] = sd.v_n - v_ref
+        R_N, R_E = (float(x) for x in radii(sd.lat_rad))
+        if self._still_at is not None:
+            t0, lat0, lon0, h0, s0 = self._still_at
+            dt = max(te - t0, 0.0)
+            lat_x = lat0 + v_ref[0] * dt / (R_N + h0)
+            lon_x = lon0 - v_ref[1] * dt / ((R_E + h0) * math.cos(lat0))
+            dx[0] = (sd.lat_rad - lat_x) * (R_N + sd.h_m)
+            dx[1] = -(sd.lon_rad - lon_x) * (R_E + sd.h_m) * math.cos(sd.lat_rad)
+            dx[2] = sd.h_m - (h0 + v_ref[2] * dt)
+            s_v = DRIFT_SIGMA_MPS if self._v_ref_n is not None else self.options.zupt_sigma_mps
+            s_pos = np.sqrt(s0**2 + (s_v * dt) ** 2)
+        else:
+            p = f.layout["pos"]
+            s_pos = np.sqrt(np.diag(f.P)[p] + (speed * max(te - self._start_t, 0.0)) ** 2)
+        C = sd.C_nb
+        roll, pitch = level_from_f(w.f_b)
+        _, _, heading = dcm_to_euler(C)
+        dx[6:9] = dcm_to_rotvec(euler_to_dcm(roll, pitch, float(heading)) @ C.T)
+        e = self.ctx.imu_errors
+        s_lev = math.hypot(e.accel_bias_total_mps2, e.accel_vrw_mpsps / math.sqrt(max(w.T, 1e-3))) / self.g
+        s_tilt = max(PRIOR_INFLATION * s_lev, math.radians(0.5))
+        s_head = float(np.sqrt(f.P[f.layout["att"], f.layout["att"]][2, 2]))
+        f.reinitialise(dx, {"pos": s_pos, "vel": REINIT_VELOCITY_SIGMA_MPS, "att": [s_tilt, s_tilt, s_head],
+                            "bg": [max(e.gyro_bias_total_rps, 1e-9)] * 2 + [0.0]}, None)
+        self._still_restarts += 1
+        if self._still_restarts == 1:
+            self._still_restart_first = (te, speed)
+        t1, v1 = self._still_restart_first
+        self.warn("still-restart", f"filter re-initialised from the still vehicle {self._still_restarts} time(s) from "
+                  f"t={t1:.0f} s: its velocity had diverged ({v1:.2g} m/s in IMU-still windows)", invalid=True)
 
     def _coarse_stage(self, t, a, u, aids, windows) -> None:
         if not math.isfinite(self._t_first):
@@ -1445,7 +1536,7 @@ class StaticFine(_FineStrategy):
                       "its error's", invalid=True)
         else:
             self.clear_warning("static-refused")
-        if self._fast_still_s >= STILL_FAST_S:
+        if self._fast_still_s >= STILL_FAST_S - 1e-9:
             self.warn("static-speed", f"filter speed up to {self._fast_still_mps:.2g} m/s over "
                       f"{self._fast_still_s:.0f} s of IMU-still windows from t={self._fast_still_t:.0f} s: the "
                       "vehicle travelled (a static method needs it still) or the filter diverged; no "
@@ -1492,6 +1583,7 @@ class MultiPosition(StaticFine):
     gyro_scale_factor_states = True
     #: s of stillness (no motion, no refused update) before a static window is used (:meth:`_apply_zupt`)
     SETTLE_S = 3.0
+    restarts_still = True
 
     @classmethod
     def check(cls, ctx: AlignmentContext) -> None:
@@ -1622,7 +1714,7 @@ class MultiPosition(StaticFine):
             if w.t_start_s - still_since >= self.SETTLE_S - 1e-9:
                 speed = self._still_speed()
                 if f.update(*meas.zero_velocity(f, self.options.zupt_sigma_mps, self._v_ref_n)):
-                    self._aid_ok_t["zero-velocity"] = te
+                    self._still_ok(te)
                 else:
                     self._fast_still(te, w, speed)
             self._last_motion_t = te

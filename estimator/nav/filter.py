@@ -539,13 +539,14 @@ _ACC_T, _ACC_CDV, _ACC_CDTH, _ACC_DV, _ACC_DTH = 0, 1, 10, 19, 22
 
 @njit(cache=True)
 def _cov_from_acc(lat, h, v, C, acc, P, F, Qc, i_sg, i_sa, i_ma, i_mg, gm_i, gm_tau, wf, hold,
-                  C_hold):  # pragma: no cover - numba
+                  C_hold, f_shift):  # pragma: no cover - numba
     """Propagate ``P`` over the accumulated interval (``F`` at the interval's end), reset the sums;
     ``wf`` (6,) receives the interval's mean body rate and specific force.  ``gm_i`` (k,) are the
     indices of the Gauss-Markov states, ``gm_tau`` (k,) their correlation times (s).  ``hold``: the
     body-to-navigation couplings of the sensor error states are linearised at ``C_hold`` (3, 3)
     instead of the interval's attitude (:meth:`InsFilter.hold_linearization`), and so is the specific
-    force of ``[f_n x]`` (``C_hold`` times the interval's mean body specific force)."""
+    force of ``[f_n x]`` (``C_hold`` times the interval's mean body specific force, compensated with the
+    accelerometer bias estimate of the hold's start: ``f_shift`` (3,) m/s^2 is the current estimate less it)."""
     T = acc[_ACC_T]
     if T > 0.0:
         Cdf = acc[_ACC_CDV:_ACC_CDV + 9].copy().reshape(3, 3) / T
@@ -554,7 +555,7 @@ def _cov_from_acc(lat, h, v, C, acc, P, F, Qc, i_sg, i_sa, i_ma, i_mg, gm_i, gm_
             fbm = np.empty(3)
             wbm = np.empty(3)
             for c in range(3):
-                fbm[c] = acc[_ACC_DV + c] / T
+                fbm[c] = acc[_ACC_DV + c] / T + f_shift[c]
                 wbm[c] = acc[_ACC_DTH + c] / T
             _fill_F(F, lat, h, v[0], v[1], v[2], C_hold, C_hold * fbm[None, :], C_hold * wbm[None, :],
                     i_sg, i_sa, i_ma, i_mg)
@@ -604,7 +605,7 @@ def _compensate(t, a_raw, u_raw, t_prev, bg, ba, sg, sa, ma, mg, use_sg, use_sa,
 
 @njit(cache=True)
 def _accumulate(t, t_prev, a, u, lat, h, v, C, n_cov, n_acc, acc, P, F, Qc, i_sg, i_sa, i_ma, i_mg, gm_i, gm_tau,
-                wf, hold, C_hold):  # pragma: no cover - numba
+                wf, hold, C_hold, f_shift):  # pragma: no cover - numba
     """Accumulate the interval sums over a block of compensated increments and the strapdown's
     solution at their ends, and propagate ``P`` at each covariance-interval end.  Returns the
     number of samples in the open interval."""
@@ -621,7 +622,7 @@ def _accumulate(t, t_prev, a, u, lat, h, v, C, n_cov, n_acc, acc, P, F, Qc, i_sg
         n_acc += 1
         if n_acc >= n_cov:
             _cov_from_acc(lat[k], h[k], v[k], C[k], acc, P, F, Qc, i_sg, i_sa, i_ma, i_mg, gm_i, gm_tau, wf,
-                          hold, C_hold)
+                          hold, C_hold, f_shift)
             n_acc = 0
     return n_acc
 
@@ -726,6 +727,9 @@ class InsFilter:
         self._F = np.zeros((self.n, self.n))
         #: the attitude the sensor error couplings are linearised at while still (:meth:`hold_linearization`)
         self._hold: NDArray | None = None
+        #: m/s^2 -- the accelerometer bias estimate when the hold began (its [f_n x] is compensated with it)
+        self._hold_ba = np.zeros(3)
+        self._zero3 = np.zeros(3)
         self._eye3 = np.eye(3)
         self._i_sg = L["sg"].start if "sg" in L else -1
         self._i_sa = L["sa"].start if "sa" in L else -1
@@ -795,7 +799,7 @@ class InsFilter:
         self._n_acc = _accumulate(t, self.t_s, a, u, nav.lat_rad, nav.h_m, nav.v_n, nav.C_nb, self._n_cov,
                                   self._n_acc, self._acc, self.P, self._F, self._Qc_diag, self._i_sg, self._i_sa,
                                   self._i_ma, self._i_mg, self._gm_i, self._gm_tau, self._wf,
-                                  self._hold is not None, self._hold_C())
+                                  self._hold is not None, self._hold_C(), self._hold_f_shift())
         # the last two increments and their intervals, for omega_ib_b_now (computed when read)
         before = self._rate_tail[:2] if self._rate_tail is not None else None
         self._rate_tail = (t[-3:].copy() if m > 2 else np.concatenate([[self.t_s], t])[-3:], a[-2:].copy(), before)
@@ -808,11 +812,15 @@ class InsFilter:
             self.P = np.ascontiguousarray(self.P, dtype=float)
             _cov_from_acc(sd.lat_rad, sd.h_m, sd.v_n.copy(), sd.C_nb.copy(), self._acc, self.P, self._F,
                           self._Qc_diag, self._i_sg, self._i_sa, self._i_ma, self._i_mg, self._gm_i, self._gm_tau,
-                          self._wf, self._hold is not None, self._hold_C())
+                          self._wf, self._hold is not None, self._hold_C(), self._hold_f_shift())
             self._n_acc = 0
 
     def _hold_C(self) -> NDArray:
         return self._hold if self._hold is not None else self._eye3
+
+    def _hold_f_shift(self) -> NDArray:
+        """(3,) m/s^2: the accelerometer bias estimate less the hold's (zero when not held)."""
+        return self.ba - self._hold_ba if self._hold is not None else self._zero3
 
     def hold_linearization(self, hold: bool) -> None:
         """Linearise the body-to-navigation couplings of the sensor error states (``-C b_a``, ``C b_g`` and
@@ -830,8 +838,12 @@ class InsFilter:
         first-estimate Jacobian of the still stretch).  The specific force of ``[f_n x]`` is held with them
         (``C_hold f_b``): taken from the corrected estimate, it turned against the held bias coupling at each
         tilt correction and the stop at the end of a straight drive (tactical gyros, 20 mg accelerometers)
-        took the roll sigma from 1.1 to 0.4 deg in 4 s of zero-velocity updates, 2.3 deg off.  Released
-        (False), the couplings follow the attitude again: a real rotation makes the biases observable."""
+        took the roll sigma from 1.1 to 0.4 deg in 4 s of zero-velocity updates, 2.3 deg off.  That specific
+        force is compensated with the accelerometer bias estimate of the hold's start: compensated with the
+        moving estimate, the bias the updates learnt along the tilt-bias direction tilted the held specific force,
+        whose horizontal part let the vertical channel see the tilt (a parked consumer car, 43 mg accelerometers:
+        its pitch sigma fell from 2.4 to 0.8 deg in 15 s, 4 deg off; ``tests/estimator/test_dual_antenna_tilt.py``).
+        Released (False), the couplings follow the attitude again: a real rotation makes the biases observable."""
         self.flush()
         if not hold:
             if self._hold is not None:
@@ -841,6 +853,7 @@ class InsFilter:
             self._hold = None
         elif self._hold is None:
             self._hold = np.ascontiguousarray(self.sd.C_nb, dtype=float).copy()
+            self._hold_ba = self.ba.copy()
 
     def dynamics_matrix(self, C_diag_f: NDArray, C_diag_w: NDArray, lat: float, h: float, v: NDArray,
                         C: NDArray) -> NDArray:
@@ -883,11 +896,12 @@ class InsFilter:
         """Number of measurements of ``kind`` refused by the gate since the last one accepted."""
         return self._refused_run.get(kind, 0)
 
-    def reinitialise(self, dx_nav: NDArray, sigma: Mapping[str, ArrayLike], reason: str) -> None:
+    def reinitialise(self, dx_nav: NDArray, sigma: Mapping[str, ArrayLike], reason: str | None) -> None:
         """Restart after a lock-out: remove ``dx_nav`` (9,) (pos NWU m, vel m/s, psi rad; estimate minus
         truth, e.g. the nominal minus a position fix) from the nominal state, drop the correlations of the
         navigation blocks and set their one-sigma to at least ``sigma`` (block name -> scalar or
-        per component); the refusal runs and NIS windows restart and ``reason`` goes to :attr:`warnings`."""
+        per component); the refusal runs and NIS windows restart and ``reason`` goes to :attr:`warnings` (None:
+        the caller reports the restart itself)."""
         self.flush()
         L = self.layout
         dx = np.zeros(self.n)
@@ -908,7 +922,8 @@ class InsFilter:
         self._refused_run.clear()
         self._nis_win.clear()
         self._nis_since_warning.clear()
-        self.warnings.append(reason)
+        if reason is not None:
+            self.warnings.append(reason)
 
     def update(self, kind: str, z: NDArray, H: NDArray, R: NDArray, gate: bool = True,
                gain_projection: NDArray | None = None) -> bool:

@@ -300,7 +300,7 @@ def test_a_200_member_population_runs(ci_population):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 14: gnss-inmotion on the CI population's 10-30 s runs (member 194, a consumer quadrotor rolled 8.6 deg by a crosswind: roll 4.6 sigma; roll NRMS 1.8 over its 6 valid members)")
+@pytest.mark.xfail(strict=True, reason="issue 14: gnss-inmotion on the CI population's 10-30 s runs (member 194, a consumer quadrotor rolled 8.6 deg by a crosswind: roll 4.1 sigma; roll NRMS 1.8 over its 6 valid members)")
 def test_population_acceptance(ci_population):
     """The issue's acceptance on the CI population: no crash, no undetected lock-out, and among valid
     results per strategy a normalised RMS within [0.7, 1.5], >= 95 % within 3 sigma, none beyond 6."""

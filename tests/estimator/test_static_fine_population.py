@@ -138,7 +138,9 @@ def test_static_fine_on_a_boat_that_gets_under_way_is_invalid():
 
 def test_multi_position_whose_velocity_diverged_in_the_rotation_is_invalid():
     """Member 1591: a consumer IMU on a boat rotating by 180 deg: the filter's velocity ran off during the
-    rotation and never got a zero-velocity update again (74 m/s, roll and pitch 9-11 sigma, valid)."""
+    rotation and never got a zero-velocity update again (74 m/s, roll and pitch 9-11 sigma, valid).  Then invalid
+    and locked out (1354 m and 64 m/s off at sigmas of 120 m and 6 m/s); now it restarts from the still vehicle
+    and its navigation ends within three of its sigmas (invalid still: its assumption did not hold)."""
     raw = {"duration_s": 65.0, "seed": 1474105188, "site": {"lat_deg": -72.858, "lon_deg": 161.048, "height_m": 0.0},
            "vehicle": {"kind": "boat", "heading_deg": 146.0, "engine": True, "current_nw_mps": [0.67, 0.9],
                        "sea_state": 1, "wave_from_deg": 94.0},
@@ -150,8 +152,12 @@ def test_multi_position_whose_velocity_diverged_in_the_rotation_is_invalid():
                              "misalignment_mrad": 0.0, "scale_factor_ppm": 0.0}},
            "strategy": {"method": "multi-position", "initial_heading_deg": 147.05, "initial_heading_sigma_deg": 1.92,
                         "coarse_s": 24.0}}
-    f = _final(raw)
+    run = Run(validate_scenario({"name": "member-1591", **raw}, source="test_static_fine_population"))
+    f, est = run.run()["final"], run.last_estimate
     assert f["valid"] is False and any(w.startswith("filter speed up to") for w in f["warnings"]), f["warnings"]
+    assert any(w.startswith("filter re-initialised from the still vehicle") for w in f["warnings"]), f["warnings"]
+    assert f["position_error_m"] < 3.0 * est.position_sigma_m, (f, est.position_sigma_m)
+    assert f["velocity_error_mps"] < 3.0 * est.velocity_sigma_mps, (f, est.velocity_sigma_mps)
 
 
 def test_multi_position_counts_the_gyro_scale_factor_of_its_rotation():

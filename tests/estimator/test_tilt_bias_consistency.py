@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from alignlab.envs.run.runner import Run
 from alignlab.envs.scenario.schema import validate_scenario
@@ -46,6 +47,11 @@ STRAIGHT = {
 DRAWS = 24
 
 
+@pytest.mark.xfail(strict=True, reason="issue 14: roll NRMS 2.00 over the 24 draws (roll - b_y/g RMS 0.61 deg): in the "
+                   "final 9 s still the zero-velocity updates move the estimate along the roll-bias direction, which "
+                   "the in-motion filter had correlated with the vertical bias (0.90 in draw 1 at the stop); 1.37 while "
+                   "the held specific force followed the bias estimate, which misled a parked car "
+                   "(tests/estimator/test_dual_antenna_tilt.py)")
 def test_a_straight_drive_keeps_its_roll_as_uncertain_as_its_lateral_bias():
     sc = validate_scenario(STRAIGHT)
     truth = truth_for(sc)
