@@ -842,7 +842,7 @@ class InsFilter:
         force is compensated with the accelerometer bias estimate of the hold's start: compensated with the
         moving estimate, the bias the updates learnt along the tilt-bias direction tilted the held specific force,
         whose horizontal part let the vertical channel see the tilt (a parked consumer car, 43 mg accelerometers:
-        its pitch sigma fell from 2.4 to 0.8 deg in 15 s, 4 deg off; ``tests/estimator/test_dual_antenna_tilt.py``).
+        its pitch sigma fell from 2.4 to 0.8 deg in 15 s, 4 deg off; issue 14).
         Released (False), the couplings follow the attitude again: a real rotation makes the biases observable."""
         self.flush()
         if not hold:
