@@ -21,7 +21,11 @@ from alignlab.envs.run.runner import Run
 from alignlab.envs.scenario.schema import builtin_scenarios, validate_scenario
 from tests.conftest import truth_for
 
-N_MC = 50
+#: draws of each reference Monte Carlo in CI (``python benchmarks/honesty.py`` runs 100 of each); 30 instead of 50
+#: cut 40 % of this file's cost.  The normalised RMS of N draws of an honest filter is sqrt(chi2_N / N): its 0.5 %
+#: and 99.5 % quantiles are 0.748 / 1.261 at 50 draws and 0.678 / 1.338 at 30 (scipy.stats.chi2.ppf), so the bands
+#: below are that 99 % interval of 30 draws; a sigma off by a factor 2 (normalised RMS 0.5 or 2) still fails.
+N_MC = 30
 COS_L = math.cos(math.radians(45.0))
 
 
@@ -85,9 +89,14 @@ REFERENCE = {
 
 _MC: dict = {}
 
-#: the normalised-RMS band of each method here: [0.8, 1.25] where 100 draws of its reference scenario
-#: (``python benchmarks/honesty.py``) hold all three angles in it, the wider [0.7, 1.5] elsewhere
-HONESTY_BAND = {"static-fine": (0.8, 1.25), "gnss-odometer": (0.8, 1.25), "auto": (0.8, 1.25)}
+#: the normalised-RMS band of each method here, over N_MC = 30 draws: the chi-square 99 % interval of 30 draws,
+#: [0.68, 1.34], where 100 draws of its reference scenario (``python benchmarks/honesty.py``) hold all three angles
+#: in [0.8, 1.25]; elsewhere the same lower bound and the upper 1.5 the other methods' model excess needs (the 30
+#: draws measure, heading / roll / pitch: static-fine 0.95 / 1.05 / 1.14, multi-position 1.06 / 0.77 / 0.99,
+#: gnss-inmotion 0.77 / 1.08 / 0.77, gnss-odometer and auto 0.90 / 1.09 / 1.03; at 50 draws, with [0.8, 1.25]:
+#: 0.98 / 1.02 / 1.05, 1.14 / 0.78 / 0.93, 0.80 / 1.02 / 0.79, 0.89 / 1.03 / 1.10)
+HONESTY_BAND = {"static-fine": (0.68, 1.34), "gnss-odometer": (0.68, 1.34), "auto": (0.68, 1.34)}
+WIDE_BAND = (0.68, 1.5)
 
 
 #: ``auto`` on the gnss-odometer car uses the GNSS, the odometer and the given heading, as ``gnss-odometer``
@@ -111,7 +120,7 @@ def reference_mc(method: str) -> dict:
 
 
 #: the static-fine and multi-position Monte Carlos are read again by the two-position test: one xdist worker
-#: (a split recomputed both, 50 draws each, about 30 s)
+#: (a split recomputed both, N_MC draws each)
 TWO_POSITION_GROUP = "honesty-two-position"
 
 
@@ -135,7 +144,7 @@ def test_honest_sigmas(method):
     print(f"\n{method}: {N_MC} runs, normalised RMS heading {h:.2f} roll {r:.2f} pitch {p:.2f}, "
           f"|dH| < 3 sigma {frac:.0%}, heading RMS error {rms:.4f} deg, mean sigma {s:.4f} deg, "
           f"rejected {sum(f.get('rejected_measurements', 0) for f in fin)}")
-    lo, hi = HONESTY_BAND.get(method, (0.7, 1.5))
+    lo, hi = HONESTY_BAND.get(method, WIDE_BAND)
     for v in (h, r, p):
         assert lo <= v <= hi, (method, h, r, p)
     assert frac >= 0.9
@@ -181,6 +190,7 @@ def test_two_position_removes_the_east_gyro_bias_repeatability():
     multi = reference_mc("multi-position")["heading_error_deg"]["rms"]
     print(f"\nsingle position heading RMS {single:.4f} deg (Eq. 16: {eq16:.4f}); "
           f"0/180 deg {multi:.4f} deg (Eq. 17 + ARW, Eq. 40: {eq17:.4f})")
+    # the RMS of N_MC = 30 draws scatters by 1 / sqrt(2 N) = 13 % of its value: 0.6 .. 1.4 is 3 of those
     assert 0.6 * eq16 < single < 1.4 * eq16
     assert multi < 1.6 * eq17
     assert multi < 0.3 * single
@@ -285,11 +295,17 @@ def test_track_start_keeps_the_still_periods_vertical_gyro_rate():
 @pytest.mark.slow
 def test_correlated_gnss_error_states_keep_the_sigmas_honest():
     """SPS GNSS (1.5 m, 90 % of the variance Gauss-Markov over 200 s) on the in-motion car: the
-    filter carries the correlated part as states (gp) and stays honest over 40 runs; taking it for
+    filter carries the correlated part as states (gp) and stays honest over 25 runs; taking it for
     white noise (estimate_gnss_error = false) averages it as if independent fix to fix and is
-    over-confident (the check that this test can fail)."""
+    over-confident over 10 runs (the check that this test can fail).
+
+    Draws (40 and 16 before): the normalised RMS of 25 honest draws has its chi-square 99 % interval at
+    [0.65, 1.37] (sqrt(chi2_25 / 25)), hence the band [0.65, 1.5] (the upper bound as test_honest_sigmas');
+    measured 0.94 / 1.17 / 1.11 (40 draws: 0.87 / 1.03 / 1.04).  An honest filter's 10 draws exceed 1.6 with
+    0.4 % probability (chi2_10 99.5 % quantile: 1.59); the white-noise filter's measure 2.94 (heading) and 2.53
+    (pitch; 16 draws: 2.45, 2.71)."""
     out = {}
-    for est, n in ((True, 40), (False, 16)):
+    for est, n in ((True, 25), (False, 10)):
         d = variant("car-gnss-inmotion", gnss={"preset": "sps", "rate_hz": 5.0}, strategy={"estimate_gnss_error": est})
         for k in ("horizontal_sigma_m", "vertical_sigma_m", "velocity_sigma_mps", "correlation_time_s",
                   "correlated_fraction"):
@@ -302,7 +318,7 @@ def test_correlated_gnss_error_states_keep_the_sigmas_honest():
           f"|dH| < 3 sigma {out[True]['heading_within_3sigma_fraction']:.0%}; taken as white: heading {hw:.2f} "
           f"pitch {pw:.2f}")
     for v in (h, r, p):
-        assert 0.7 <= v <= 1.5
+        assert 0.65 <= v <= 1.5
     assert out[True]["heading_within_3sigma_fraction"] >= 0.9
     assert max(hw, pw) > 1.6
 
