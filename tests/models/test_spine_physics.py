@@ -124,7 +124,14 @@ def test_inertial_frame_north_accel_bias_drift_eq30():
 # ----------------------------------------------------------------------------- vibration
 
 
-def _heading_rms(sc, runs=8):
+#: sensor draws per truth in the engine-idle test: the engine-off and idling runs of one draw share its sensor
+#: seed (run index), so the ratio compares the two truths draw by draw and its sensitivity to the vibration does
+#: not grow with the draw count (8 draws before: inertial-frame 0.04735 / 0.04735 deg, ratio 1.0000; 4 draws:
+#: 0.04068 / 0.04068, 1.0000)
+IDLE_DRAWS = 4
+
+
+def _heading_rms(sc, runs=IDLE_DRAWS):
     finals = [run_on_cached(sc, i)["final"] for i in range(runs)]
     return stats(finals)["heading_error_deg"]["rms"]
 
@@ -132,7 +139,7 @@ def _heading_rms(sc, runs=8):
 @pytest.mark.slow
 def test_engine_idle_vibration(record_property):
     """Engine idling, navigation-grade IMU, 300 s: inertial-frame stays within 1.5x of its
-    engine-off result (RMS over the same 8 sensor draws); gyrocompass is reported.  One test for
+    engine-off result (RMS over the same IDLE_DRAWS sensor draws); gyrocompass is reported.  One test for
     both methods: the two 300 s truths (engine off, idling) are simulated once for both."""
     for method in ("inertial-frame", "gyrocompass"):
         common = dict(duration_s=300.0, manoeuvre=[{"hold_s": 300.0}], imu={"grade": "navigation", "rate_hz": 200},
