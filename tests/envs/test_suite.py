@@ -27,12 +27,14 @@ def _props(tc) -> dict:
     return {p.get("name"): p.get("value") for p in tc.iter("property")}
 
 
-#: the instability row's Monte Carlo in CI: 50 draws at 30 % instead of the built-in's 150 at 15 % (the
-#: 150-draw row cost 3/4 of this test, about 225 CPU-s; ``alignlab suite paper --junit`` runs it as built).
-#: The RMS of N draws has a relative sampling uncertainty of 1/sqrt(2N): 10 % at 50, so 30 % is 3 sigma, and
-#: a sigma off by a factor 2 (RMS +100 % or -50 %) still fails; the first 50 draws measure 0.03254 deg against
-#: the budget's 0.03707 (-12.2 %; the 150 draws: 0.03533, -4.7 %).  An RMS has no sign: the signed rows are Table 1's.
-PAPER_MC_RUNS, PAPER_MC_TOL = 50, 0.30
+#: the instability row's Monte Carlo in CI: 30 draws at 40 % instead of the built-in's 150 at 15 % (the
+#: 150-draw row cost 3/4 of this test, about 225 CPU-s; 50 draws at 30 % until the CI time of issue 13: a 600 s
+#: multi-position draw costs 1.15 CPU-s, so 20 draws fewer save 23 CPU-s; ``alignlab suite paper --junit`` runs
+#: it as built).  The RMS of N draws has a relative sampling uncertainty of 1/sqrt(2N): 12.9 % at 30, so 40 % is
+#: 3.1 sigma, and a sigma off by a factor 2 (RMS +100 % or -50 %) still fails; the first 30 draws measure 0.03324
+#: deg against the budget's 0.03707 (-10.3 %; 50 draws: 0.03255, -12.2 %; 150 draws: 0.03533, -4.7 %).  An RMS
+#: has no sign: the signed rows are Table 1's.
+PAPER_MC_RUNS, PAPER_MC_TOL = 30, 0.40
 
 
 def _paper_folder(tmp_path: Path) -> Path:
