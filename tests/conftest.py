@@ -121,9 +121,12 @@ def make_scenario(**sections):
 
 #: built-in scenarios whose full truth two test files read through :func:`truth_for`, and the xdist group that
 #: puts those tests on one worker (the truth is simulated once): the guard's full run (tests/models/test_guard.py)
-#: and the closed loop's drive (tests/estimator/test_closed_loop.py) or boat-sea-state's expect
-#: (tests/estimator/test_honest_static.py)
-TRUTH_GROUPS = {"car-drive-free-inertial": "truth:car-drive-free-inertial", "boat-sea-state": "truth:boat-sea-state"}
+#: and the closed loop's drive (tests/estimator/test_closed_loop.py), boat-sea-state's expect
+#: (tests/estimator/test_honest_static.py), the in-motion car's honesty, correlated-GNSS and lock-out tests, the
+#: odometer car's Eq. 49 and lateral-channel tests (tests/estimator/test_fine.py) or the turning odometer car's
+#: lever-arm tests (tests/estimator/test_fine_lever_arm.py)
+TRUTH_GROUPS = {name: f"truth:{name}" for name in (
+    "car-drive-free-inertial", "boat-sea-state", "car-gnss-inmotion", "car-gnss-odometer", "car-gnss-odometer-turning")}
 
 
 def truth_for(sc):

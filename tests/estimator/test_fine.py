@@ -19,7 +19,7 @@ from alignlab.envs.cli.main import main
 from alignlab.envs.run.montecarlo import stats
 from alignlab.envs.run.runner import Run
 from alignlab.envs.scenario.schema import builtin_scenarios, validate_scenario
-from tests.conftest import truth_for
+from tests.conftest import TRUTH_GROUPS, truth_for
 
 #: draws of each reference Monte Carlo in CI (``python benchmarks/honesty.py`` runs 100 of each); 30 instead of 50
 #: cut 40 % of this file's cost.  The normalised RMS of N draws of an honest filter is sqrt(chi2_N / N): its 0.5 %
@@ -124,10 +124,18 @@ def reference_mc(method: str) -> dict:
 TWO_POSITION_GROUP = "honesty-two-position"
 
 
+#: the tests that read the full truth of the built-in car-gnss-inmotion (only its sensors or strategy changed) run on
+#: the worker of the guard's full run of it (tests/models/test_guard.py): one simulation
+INMOTION_TRUTH = pytest.mark.xdist_group(name=TRUTH_GROUPS["car-gnss-inmotion"])
+#: the same for the full car-gnss-odometer (the Eq. 49 and lateral-channel tests)
+ODOMETER_TRUTH = pytest.mark.xdist_group(name=TRUTH_GROUPS["car-gnss-odometer"])
+
+
 def _honesty_params() -> list:
     """One case per method; a method and the one whose draws it may share run on the same xdist worker."""
     group = {m: f"honesty-{b}" for m, b in SAME_FILTER.items()} | {b: f"honesty-{b}" for b in SAME_FILTER.values()}
-    group |= {"static-fine": TWO_POSITION_GROUP, "multi-position": TWO_POSITION_GROUP}
+    group |= {"static-fine": TWO_POSITION_GROUP, "multi-position": TWO_POSITION_GROUP,
+              "gnss-inmotion": TRUTH_GROUPS["car-gnss-inmotion"]}
     return [pytest.param(m, marks=pytest.mark.xdist_group(name=group[m])) if m in group else m for m in REFERENCE]
 
 
@@ -238,6 +246,7 @@ def test_paper_i_heading_falls_during_acceleration_then_flat():
 
 
 @pytest.mark.slow
+@ODOMETER_TRUTH
 def test_filter_matches_the_lateral_channel_covariance():
     """The 15-state filter's final heading sigma against the 6-state lateral-channel covariance
     of the budget (estimator/budget_motion.py, itself held to least squares in
@@ -293,6 +302,7 @@ def test_track_start_keeps_the_still_periods_vertical_gyro_rate():
 
 
 @pytest.mark.slow
+@INMOTION_TRUTH
 def test_correlated_gnss_error_states_keep_the_sigmas_honest():
     """SPS GNSS (1.5 m, 90 % of the variance Gauss-Markov over 200 s) on the in-motion car: the
     filter carries the correlated part as states (gp) and stays honest over 25 runs; taking it for
@@ -386,6 +396,7 @@ def test_paper_v_speed_change():
 
 
 @pytest.mark.slow
+@ODOMETER_TRUTH
 def test_paper_vi_odometer_keeps_improving_on_the_straight_line():
     res = run_once(raw("car-gnss-odometer"))
     t0 = 30.0  # end of the acceleration
@@ -455,6 +466,7 @@ def test_start_from_an_unknown_heading():
 # --------------------------------------------------------------------------- lock-out
 
 
+@INMOTION_TRUTH
 def test_over_confident_start_heading_is_recovered_not_locked_out():
     """An operator's heading 10 deg off with a 0.5 deg sigma: once the car accelerates, the filter's
     covariance cannot explain the GNSS fixes and the gate refused them all to the end (388 refused,

@@ -15,10 +15,13 @@ import numpy as np
 import pytest
 
 from alignlab.envs.run.montecarlo import McWorker
-from alignlab.envs.run.runner import cached_truth
 from alignlab.envs.scenario.schema import load_scenario
+from tests.conftest import TRUTH_GROUPS, truth_for
 
 SCENARIO = "car-gnss-odometer-turning"
+#: every test here reads the scenario's one truth (``_worker``), as does the guard's full run of it
+#: (tests/models/test_guard.py): all on one xdist worker, the truth simulated once
+pytestmark = pytest.mark.xdist_group(name=TRUTH_GROUPS[SCENARIO])
 #: the band of the normalised RMS over the short runs here (100 draws: [0.8, 1.25], benchmarks/honesty.py)
 BAND = (0.6, 1.6)
 
@@ -36,7 +39,7 @@ def _worker(axle_slip: bool = True) -> McWorker:
         if not axle_slip:
             sc = sc.with_overrides(["strategy.estimate_axle_slip=false"])
         w = McWorker(None, sc.source, sc=sc)
-        w.truth = _worker().truth if not axle_slip else cached_truth(sc)
+        w.truth = _worker().truth if not axle_slip else truth_for(sc)
         _WORKER[key] = w
     return _WORKER[key]
 
