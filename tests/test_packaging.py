@@ -69,9 +69,6 @@ def _run_installed(target: Path, code: str, tmp_path: Path) -> subprocess.Comple
 
 @pytest.mark.slow
 def test_demo_and_gymnasium_make_from_the_wheel(installed, tmp_path):
-    """``alignlab demo`` from the wheel, its built-in scenario cut to 30 s of its 300: the same path through the
-    wheel's files (the scenario, the car, the IMU, inertial-frame, the summary), 8 CPU-s less of the parked car
-    (12.0 s -> 3.6 s for the command; the test 20.7 s -> 8.5 s); the full 300 s run is the guard's (tests/models/test_guard.py)."""
     code = (
         "import alignlab.envs, gymnasium\n"
         f"assert alignlab.envs.__file__.startswith({str(installed)!r}), alignlab.envs.__file__\n"
@@ -80,7 +77,7 @@ def test_demo_and_gymnasium_make_from_the_wheel(installed, tmp_path):
         "assert env.observation_space.contains(obs)\n"
         "env.close()\n"
         "from alignlab.envs.cli import main\n"
-        "raise SystemExit(main(['demo', '--set', 'duration_s=30']))\n")
+        "raise SystemExit(main(['demo']))\n")
     r = _run_installed(installed, code, tmp_path)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-4000:]
     assert "heading" in r.stdout.lower()
