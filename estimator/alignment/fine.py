@@ -1219,8 +1219,9 @@ class _FineStrategy(Strategy):
         # the window's gyro noise also drove the attitude: its ZARU variance is doubled (not counted twice)
         ok = f.update_stack([meas.zero_velocity(f, self.options.zupt_sigma_mps),
                              meas.zero_rate(f, w.omega_b, 2.0 * w.omega_var)], joint=True)
-        # a still body: the sensor error couplings keep the attitude of the stretch's first still window
-        f.hold_linearization(all(ok))
+        # a still body: the sensor error couplings keep the attitude of the stretch's first still window; a stop
+        # after the vehicle moved corrects the tilt-bias sum through the bias (the first still stretch levels)
+        f.hold_linearization(all(ok), tilt_from_bias=self._moved)
 
     # ------------------------------------------------------------------ output
     def estimate(self) -> Estimate:

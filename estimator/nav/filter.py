@@ -729,6 +729,8 @@ class InsFilter:
         self._hold: NDArray | None = None
         #: m/s^2 -- the accelerometer bias estimate when the hold began (its [f_n x] is compensated with it)
         self._hold_ba = np.zeros(3)
+        #: (n, n) gain projection of every update while held with ``tilt_from_bias`` (:meth:`hold_linearization`)
+        self._hold_Pi: NDArray | None = None
         self._zero3 = np.zeros(3)
         self._eye3 = np.eye(3)
         self._i_sg = L["sg"].start if "sg" in L else -1
@@ -822,7 +824,7 @@ class InsFilter:
         """(3,) m/s^2: the accelerometer bias estimate less the hold's (zero when not held)."""
         return self.ba - self._hold_ba if self._hold is not None else self._zero3
 
-    def hold_linearization(self, hold: bool) -> None:
+    def hold_linearization(self, hold: bool, tilt_from_bias: bool = False) -> None:
         """Linearise the body-to-navigation couplings of the sensor error states (``-C b_a``, ``C b_g`` and
         the scale factor and misalignment columns) at the attitude of this moment while ``hold`` is True:
         for a vehicle that is still, whose true attitude does not change.
@@ -843,7 +845,24 @@ class InsFilter:
         moving estimate, the bias the updates learnt along the tilt-bias direction tilted the held specific force,
         whose horizontal part let the vertical channel see the tilt (a parked consumer car, 43 mg accelerometers:
         its pitch sigma fell from 2.4 to 0.8 deg in 15 s, 4 deg off; issue 14).
-        Released (False), the couplings follow the attitude again: a real rotation makes the biases observable."""
+        Released (False), the couplings follow the attitude again: a real rotation makes the biases observable.
+
+        ``tilt_from_bias`` (taken when the hold begins): while held, no update corrects the horizontal tilt; the
+        part of a correction along the still body's tilt-bias directions (:meth:`_tilt_bias_projection`) is
+        removed, so that the observable sum ``g psi - C b_a`` is corrected through the bias alone (a Schmidt
+        update: the Joseph form keeps ``P`` true for that gain).  Why: after a straight drive (tactical gyros,
+        20 mg accelerometers, RTK) each fix of the final still stretch moved the roll along that direction, by up
+        to 0.2 deg, and 9 s of them took it from 1.3 to 3.7 deg off at a 0.75 deg sigma (roll NRMS 2.0 over 24
+        draws).  Along it the linearised model sees the data only through its own tilt error: the vertical
+        channel reads the lateral bias through ``sin(roll estimate)`` where the data hold ``sin(true roll)``, and
+        the second-order terms of the corrections themselves (``g dpsi^2 / 2``, ``dpsi db``, a milli-g over a
+        2 deg walk) come back as vertical innovations that the filter explained by walking further.  Still data
+        hold nothing along that direction (Eq. 3); what is known along it is the accelerometer bias prior and
+        what earlier motion taught, and both stay in ``P`` (the directions' sigma is not reset).  For a stop
+        after the vehicle moved, by the in-motion strategies: the first still stretch still levels (a tilt prior
+        wider than ``b_a / g`` comes down to it through the bias prior: the honesty Monte Carlos of
+        tests/estimator/test_fine.py end at a roll NRMS of 0.45 when it cannot), and a multi-position alignment
+        learns its level by comparing its still positions through exactly those correlations."""
         self.flush()
         if not hold:
             if self._hold is not None:
@@ -851,9 +870,29 @@ class InsFilter:
                 # of the still stretch turned (the turn of :meth:`_turn_bias_tilt`, held back until now)
                 self._turn_bias_tilt(dcm_to_rotvec(self.sd.C_nb @ self._hold.T))
             self._hold = None
+            self._hold_Pi = None
         elif self._hold is None:
             self._hold = np.ascontiguousarray(self.sd.C_nb, dtype=float).copy()
             self._hold_ba = self.ba.copy()
+            self._hold_Pi = self._tilt_bias_projection(self._hold) if tilt_from_bias else None
+
+    def _tilt_bias_projection(self, C: NDArray) -> NDArray:
+        """(n, n) ``I - N S``: ``N`` (n, 2) the still body's tilt-bias directions at the attitude ``C`` (a tilt
+        ``u`` about North or West with the bias ``C^T (f x u)`` that hides it, ``f`` the upward specific force of
+        gravity: ``[f x] psi - C b_a`` unchanged, Eq. 3), ``S`` (2, n) picks the horizontal tilt: a gain ``Pi K``
+        corrects no horizontal tilt and the bias instead."""
+        L = self.layout
+        a, b = L["att"], L["ba"]
+        f_up = np.array([0.0, 0.0, normal_gravity_s(self.sd.lat_rad, self.sd.h_m)])
+        Pi = np.eye(self.n)
+        for j in range(2):
+            u = np.zeros(3)
+            u[j] = 1.0
+            N = np.zeros(self.n)
+            N[a] = u
+            N[b] = C.T @ np.cross(f_up, u)
+            Pi[:, a.start + j] -= N
+        return Pi
 
     def dynamics_matrix(self, C_diag_f: NDArray, C_diag_w: NDArray, lat: float, h: float, v: NDArray,
                         C: NDArray) -> NDArray:
@@ -1009,6 +1048,8 @@ class InsFilter:
                 self.updates[it[0]] = self.updates.get(it[0], 0) + 1
         P = np.array(P, dtype=float, order="C")
         dx = np.empty(self.n)
+        if self._hold_Pi is not None:
+            gain_projection = self._hold_Pi if gain_projection is None else self._hold_Pi @ gain_projection
         if gain_projection is not None:
             _schmidt_update(P, np.ascontiguousarray(z, dtype=float), np.ascontiguousarray(H, dtype=float),
                             np.ascontiguousarray(R, dtype=float), dx,

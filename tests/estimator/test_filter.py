@@ -21,7 +21,7 @@ from alignlab.estimator.nav.filter import (
 from alignlab.estimator.nav.measurements import gnss_position
 from alignlab.estimator.nav.strapdown import NavState, Strapdown, exp_so3
 from alignlab.models.earth import earth_rate_n, normal_gravity
-from alignlab.models.rotations import dcm_to_euler, euler_to_dcm, rotvec_to_dcm
+from alignlab.models.rotations import dcm_to_euler, dcm_to_rotvec, euler_to_dcm, rotvec_to_dcm
 
 LAT = math.radians(45.0)
 RATE = 200.0
@@ -507,3 +507,52 @@ def test_the_rate_now_is_the_body_rate_at_the_filter_time_not_half_an_interval_b
     for i in range(3):
         g.propagate(t[i:i + 1], a[i:i + 1], u[i:i + 1])
     assert abs(g.omega_ib_b_now[0] - W * math.cos(k * t[2])) < 1.05 * W * k * k * dt * dt / 3
+
+
+def test_a_hold_that_fixes_the_tilt_corrects_the_tilt_bias_sum_through_the_bias():
+    """``hold_linearization(True, tilt_from_bias=True)``: an update corrects no horizontal tilt; its correction of
+    the velocity's rate ``[f x] psi - C b_a`` (what a still body observes, Eq. 3) is the unprojected update's;
+    the covariance is the Joseph form of the projected gain ``K' = Pi K`` computed here by hand."""
+    C = euler_to_dcm(math.radians(5.0), math.radians(-3.0), math.radians(30.0))
+    f = _filter(C, sigma={"pos": 1.0, "vel": 0.1, "att": 0.02, "bg": 1e-6, "ba": 0.2})
+    n = f.n
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(n, n)) * 0.05
+    f.P = f.P + A @ A.T * np.sqrt(np.outer(np.diag(f.P), np.diag(f.P)))  # correlated, positive definite
+    P0 = f.P.copy()
+    L = f.layout
+    a, b, v = L["att"], L["ba"], L["vel"]
+    g = float(normal_gravity(LAT, 0.0))
+    f_n = np.array([0.0, 0.0, g])
+    Fm = f.dynamics_matrix(C @ np.diag(C.T @ f_n), np.zeros((3, 3)), LAT, 0.0, np.zeros(3), C)
+    f.hold_linearization(True, tilt_from_bias=True)
+    H = np.zeros((3, n))
+    H[:, v] = np.eye(3)
+    R = np.diag([1e-4, 2e-4, 1e-4])
+    z = np.array([0.01, -0.02, 0.005])
+    C0, ba0 = f.sd.C_nb.copy(), f.ba.copy()
+    assert f.update("zupt", z, H, R, gate=False)
+    K = P0 @ H.T @ np.linalg.inv(H @ P0 @ H.T + R)
+    dx_plain = K @ z
+    # the applied correction, read from the state (estimate -= error; the attitude error psi turns C_nb by exp(psi))
+    dba = ba0 - f.ba
+    psi = dcm_to_rotvec(f.sd.C_nb @ C0.T)
+    assert np.abs(psi[:2]).max() < 1e-12 * max(1.0, np.abs(dx_plain[a]).max())  # no horizontal tilt correction
+    assert psi[2] == pytest.approx(dx_plain[a][2], rel=1e-9)  # the heading's is the update's
+    dx = dx_plain.copy()
+    dx[a] = [0.0, 0.0, dx_plain[a][2]]
+    dx[b] = dba
+    # the still body's observable: the velocity rate of the correction is the unprojected update's (a sign error
+    # in the bias that hides the tilt doubles it instead)
+    np.testing.assert_allclose(Fm[v] @ dx, Fm[v] @ dx_plain, rtol=1e-9, atol=1e-12)
+    assert np.abs(dx_plain[a][:2]).max() > 1e-5  # the plain update would have turned the level
+    Pi = np.eye(n)
+    for j in range(2):
+        u = np.eye(3)[j]
+        col = np.zeros(n)
+        col[a] = u
+        col[b] = C.T @ np.cross(f_n, u)
+        Pi[:, a.start + j] -= col
+    Kp = Pi @ K
+    IKH = np.eye(n) - Kp @ H
+    np.testing.assert_allclose(f.P, IKH @ P0 @ IKH.T + Kp @ R @ Kp.T, rtol=1e-9, atol=1e-15)

@@ -2,13 +2,18 @@
 
 A body that keeps its heading cannot separate a tilt from a horizontal accelerometer bias: only ``g psi - C b_a``
 reaches its velocity, so the roll of a car driving straight ends ``b_y / g`` off whatever the filter does, and an
-honest filter says so.  Two ways in which the in-motion filter learnt a tilt that its data do not hold:
+honest filter says so.  Three ways in which the in-motion filter learnt a tilt that its data do not hold:
 
 * each attitude correction turned the bias's coupling ``-C b_a`` with the estimate while the tilt stayed, which
   the filter read as a small rotation of the body (``InsFilter._turn_bias_tilt``); and a still stretch held the
   bias's coupling at its first attitude while ``[f_n x]`` followed the corrected estimate
   (``InsFilter.hold_linearization``).  A straight drive (tactical gyros, 20 mg accelerometers, RTK) ended its
   roll 1.6 deg off (RMS of 24 draws) at a 0.3 deg sigma: roll NRMS 4.2;
+* the still stretch at the end of that drive: each fix moved the roll along the tilt-bias direction, which the
+  linearised model reads through its own tilt error (the vertical channel sees the lateral bias through the
+  estimate's ``sin(roll)``), and 9 s of them took draw 20 from 1.3 to 3.7 deg off at a 0.75 deg sigma (roll
+  NRMS 2.00, roll - b_y/g RMS 0.61 deg); a stop now corrects the tilt-bias sum through the bias alone
+  (``InsFilter.hold_linearization(..., tilt_from_bias=True)``): NRMS 1.35, 0.155 deg;
 * a level taken inside a speed ramp that a 1 Hz receiver shows only across windows (CI population member 141:
   a boat ramping at 0.7 m/s^2 levelled 3.9 deg off in pitch, its filter started there at a 0.05 deg sigma).
 
@@ -22,7 +27,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from alignlab.envs.run.runner import Run
 from alignlab.envs.scenario.schema import validate_scenario
@@ -47,11 +51,6 @@ STRAIGHT = {
 DRAWS = 24
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14: roll NRMS 2.00 over the 24 draws (roll - b_y/g RMS 0.61 deg): in the "
-                   "final 9 s still the zero-velocity updates move the estimate along the roll-bias direction, which "
-                   "the in-motion filter had correlated with the vertical bias (0.90 in draw 1 at the stop); 1.37 while "
-                   "the held specific force followed the bias estimate, which misled a parked car "
-                   "(tests/estimator/test_dual_antenna_tilt.py)")
 def test_a_straight_drive_keeps_its_roll_as_uncertain_as_its_lateral_bias():
     sc = validate_scenario(STRAIGHT)
     truth = truth_for(sc)
