@@ -590,6 +590,9 @@ class _FineStrategy(Strategy):
         self._phaseB: Strapdown | None = None
         self._phaseB_t0 = _NAN
         self._phaseB_level = None
+        #: (bias (3,) rad/s, covariance (3, 3)) of the gyros from the still windows before the first motion, which
+        #: the track start's strapdown removes (:meth:`_still_gyro_bias`); None when it would not help
+        self._phaseB_bg: tuple[NDArray, NDArray] | None = None
         self._heading_source = None
         self._start_t = _NAN
         self._used_through_t = -math.inf  # s: the aid samples up to this time are in the filter's start
@@ -605,6 +608,11 @@ class _FineStrategy(Strategy):
         self._still_w = np.zeros(3)
         self._still_var = np.zeros(3)
         self._still_n = 0
+        #: the IMU-quiet stretch going on and the last one that ended, whatever the aids say (a hovering
+        #: multirotor drifts in its gusts but hardly turns: its gyros show their bias): (n, sum of the windows'
+        #: mean rates, sum of their variances, sum of the squared mean rates)
+        self._quiet: list = [0, np.zeros(3), np.zeros(3), np.zeros(3)]
+        self._quiet_last: list | None = None
         # GNSS horizontal velocity (N, W) summed over the IMU-quiet windows before the start: the drift
         # of a boat carried by a current (and the wind) that the IMU cannot see (for the track start)
         self._drift_sum = np.zeros(2)
@@ -634,6 +642,16 @@ class _FineStrategy(Strategy):
                 self._still_w += w.omega_b
                 self._still_var += w.omega_var
                 self._still_n += 1
+            q = self._quiet
+            if w.static:
+                q[0] += 1
+                q[1] = q[1] + w.omega_b
+                q[2] = q[2] + w.omega_var
+                q[3] = q[3] + w.omega_b**2
+            elif q[0]:
+                if q[0] >= 2:
+                    self._quiet_last = q
+                self._quiet = [0, np.zeros(3), np.zeros(3), np.zeros(3)]
             self._add_drift(w, aids)
             if w.static and not _aids_say_accelerating(w, aids, self._gnss_before):
                 if self._lev_last_f is False:  # a new stretch after an acceleration
@@ -704,7 +722,7 @@ class _FineStrategy(Strategy):
             self._coarse.process(_Block(t, a, u), aids)
         self._add_windows(windows, aids)
         if self._phaseB is not None:
-            self._phaseB.process(t, a, u)
+            self._phaseB_process(t, a, u)
         start = self._try_start(t, a, u, aids, moving_now)
         if start is not None:
             self._start_filter(*start, aids=aids)
@@ -814,7 +832,8 @@ class _FineStrategy(Strategy):
             self._phaseB = Strapdown(nav)
             self._phaseB_t0 = nav.t_s
             self._phaseB_level = self._level()
-            self._phaseB.process(t, a, u)
+            self._phaseB_bg = self._still_gyro_bias(roll, pitch)
+            self._phaseB_process(t, a, u)
         g = aids.get("gnss")
         if g is None or not len(g.t_s) or not g.valid[-1]:
             return None
@@ -842,10 +861,57 @@ class _FineStrategy(Strategy):
         TB = st.t_s - self._phaseB_t0
         e = self.ctx.imu_errors
         wh = OMEGA_IE * math.cos(self.ctx.lat_rad) * 2.0 * abs(math.sin(0.5 * delta))
+        s_bg = e.gyro_bias_total_rps if self._phaseB_bg is None \
+            else math.sqrt(float(np.linalg.eigvalsh(self._phaseB_bg[1])[-1]))
         s_tilt = math.sqrt((PRIOR_INFLATION * self._phaseB_level[2]) ** 2 + (wh * TB) ** 2
-                           + (e.gyro_bias_total_rps * TB) ** 2 + e.gyro_arw_rpss**2 * TB)
+                           + (s_bg * TB) ** 2 + e.gyro_arw_rpss**2 * TB)
         self._heading_source = "track"
         return C, sh, max(s_tilt, math.radians(0.05)), v, math.hypot(g.velocity_sigma_mps, 0.05)
+
+    def _phaseB_process(self, t, a, u) -> None:
+        """Run the track start's strapdown over a block, less the still gyro bias when there is one."""
+        if self._phaseB_bg is not None:
+            dt = np.diff(np.concatenate(([self._phaseB.state.t_s], np.asarray(t, float))))
+            a = np.asarray(a, float) - dt[:, None] * self._phaseB_bg[0][None, :]
+        self._phaseB.process(t, a, u)
+
+    def _still_gyro_bias(self, roll: float, pitch: float) -> tuple[NDArray, NDArray] | None:
+        """The gyro bias (3,) rad/s and its covariance (3, 3) from the mean rate of the latest IMU-quiet stretch
+        (:attr:`_quiet`), for a gyro whose bias that mean shows: the mean is the bias plus the Earth rate, whose
+        vertical part ``Omega sin L`` along the levelled Up is known and whose horizontal part (``Omega cos L``,
+        its direction the unknown heading) is taken as noise, plus the body's own rotation over the stretch: when
+        the windows' means scatter beyond their own noise, its share of the mean is taken as large as that excess
+        scatter (a hover settling into a crosswind: 1 deg of roll in 2.5 s, window means from -1.19 to -0.50
+        deg/s, 0.25 deg/s of scatter; a multirotor's specific force turns with its body and cannot show it); a
+        Bayesian update of the IMU's bias prior.  None when it would not halve the
+        prior (tactical and better: ``Omega cos L`` is 15 deg/h at most).
+
+        Why: a start from the GNSS track integrates the gyros from the last level to the track speed without
+        bias states, and with a consumer gyro's 2 deg/s that is a tilt of 10 deg in 5 s (population seed 1 CI
+        member 194, a consumer quadrotor: 12.4 deg off at the filter's start; the filter's linearisation then
+        took its roll sigma from 1.4 to 0.7 deg while it stayed 2.85 deg off, exactly ``b_y / g``)."""
+        q = self._quiet if self._quiet[0] >= 2 else self._quiet_last
+        if q is None or not (math.isfinite(roll) and math.isfinite(pitch)):
+            return None
+        n, w_sum, var_sum, w2_sum = q
+        e = self.ctx.imu_errors
+        lat = self.ctx.lat_rad
+        u = euler_to_dcm(roll, pitch, 0.0)[2]  # the Up axis in body axes while still
+        var = np.maximum(var_sum / n / n, meas.ZARU_SIGMA_FLOOR_RPS**2)
+        # the windows' means scatter by their own noise (var_w each) on a still body; beyond 3 sigma of that
+        # (chi-square, n - 1 degrees of freedom) the excess is the body's rotation, not averaged down
+        var_w = var_sum / n
+        scatter = np.maximum(w2_sum / n - (w_sum / n) ** 2, 0.0) * n / (n - 1)
+        rotating = scatter > var_w * (1.0 + 3.0 * math.sqrt(2.0 / (n - 1)))
+        R = np.diag(var + np.where(rotating, scatter - var_w, 0.0)) \
+            + (OMEGA_IE * math.cos(lat)) ** 2 * (np.eye(3) - np.outer(u, u))
+        p0 = e.gyro_bias_total_rps**2
+        if not p0 > 4.0 * float(np.linalg.eigvalsh(R)[-1]):
+            return None
+        z = w_sum / n - OMEGA_IE * math.sin(lat) * u
+        K = p0 * np.linalg.inv(p0 * np.eye(3) + R)
+        P = (np.eye(3) - K) * p0
+        return K @ z, 0.5 * (P + P.T)
 
     def _start_filter(self, C_nb, s_heading, s_tilt, v_n, s_v, aids, *, t0_s: float | None = None,
                       fix_index: int | None = None) -> None:
@@ -933,7 +999,14 @@ class _FineStrategy(Strategy):
         self.filter.P[a, a] = M @ Pe @ M.T
         if self._heading_source == "magnetometer" and "mb" in layout and self._mag_start is not None:
             self._correlate_magnetic_start()
-        if self._heading_source == "track":
+        if self._heading_source == "track" and self._phaseB_bg is not None:
+            # the still windows' gyro bias that the track's strapdown removed (its vertical part included)
+            b = layout["bg"]
+            self.filter.bg[:] = self._phaseB_bg[0]
+            self.filter.P[b, :] = 0.0
+            self.filter.P[:, b] = 0.0
+            self.filter.P[b, b] = self._phaseB_bg[1]
+        elif self._heading_source == "track":
             self._still_vertical_rate()
         self._start_t = t0
         self._used_through_t = used_t

@@ -300,11 +300,16 @@ def test_a_200_member_population_runs(ci_population):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 14: gnss-inmotion on the CI population's 10-30 s runs (member 194, a consumer quadrotor rolled 8.6 deg by a crosswind: roll 4.1 sigma; roll NRMS 1.8 over its 6 valid members)")
 def test_population_acceptance(ci_population):
     """The issue's acceptance on the CI population: no crash, no undetected lock-out, and among valid
-    results per strategy a normalised RMS within [0.7, 1.5], >= 95 % within 3 sigma, none beyond 6."""
+    results per strategy a normalised RMS within [0.7, 1.5], >= 95 % within 3 sigma, none beyond 6.
+    (Until the track start removed the still gyro bias, gnss-inmotion failed it: member 194, a consumer
+    quadrotor rolled 8.6 deg by a crosswind, started its filter 12.4 deg off and ended 4.1 sigma off in roll.)"""
     rep, _ = ci_population
+    for name, r in rep["strategies"].items():
+        print(f"\n{name}: valid {r['valid']}, NRMS " + " / ".join(
+            "-" if r[f"{a}_nrms"] is None else f"{r[f'{a}_nrms']:.2f}" for a in ("heading", "roll", "pitch")),
+            end="")
     assert rep["total"]["crash"] == 0
     assert rep["total"]["lockouts"] == 0 and rep["total"]["lockouts_detected"] == 0
     for name, r in rep["strategies"].items():

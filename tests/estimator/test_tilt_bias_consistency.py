@@ -93,3 +93,22 @@ def test_a_level_inside_a_ramp_under_1_hz_fixes_is_not_a_level():
     if f["valid"]:
         assert abs(f["pitch_error_deg"]) <= 3.0 * f["pitch_sigma_deg"]
         assert abs(f["roll_error_deg"]) <= 3.0 * f["roll_sigma_deg"]
+
+
+def test_a_track_start_removes_the_gyro_bias_of_the_still_hover():
+    """CI population member 194 (a consumer quadrotor rolled 8.6 deg by a crosswind, 2 deg/s gyro biases, hover then
+    a 3 m/s run, RTK): the filter starts from the GNSS track at 9 s, after 5 s of gyro integration from the hover's
+    level.  With the hover's mean gyro rate removed (its Earth rate and its settling roll counted in the bias's
+    sigma: ``_FineStrategy._still_gyro_bias``) the start tilt is 1.1 deg off; before, the 2 deg/s put it 11.7 deg
+    off, outside the filter's linear range, and the run ended 2.85 deg off in roll at a 0.70 deg sigma (4.1 sigma)."""
+    m = population_member(1, 194, (10.0, 30.0))
+    assert m.scenario["imu"]["grade"] == "consumer" and m.scenario["vehicle"]["kind"] == "quadrotor"
+    sc = validate_scenario(m.scenario)
+    res = Run(sc, truth=truth_for(sc)).run()
+    tl, f = res["timeline"], res["final"]
+    k = next(i for i, h in enumerate(tl["heading_error_deg"]) if h is not None)  # the filter's first second
+    tilt = max(abs(tl["roll_error_deg"][k]), abs(tl["pitch_error_deg"][k]))
+    print(f"\nstart t={tl['t_s'][k]:.0f} s: tilt {tilt:.2f} deg off; final roll {f['roll_error_deg']:.2f} / "
+          f"{f['roll_sigma_deg']:.2f} deg")
+    assert tilt < 3.0
+    assert f["valid"] and abs(f["roll_error_deg"]) < 3.0 * f["roll_sigma_deg"]
