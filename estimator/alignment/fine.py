@@ -207,6 +207,10 @@ STILL_FAST_S = 3.0
 #: 180 deg multi-position rotation: its wave rotation refused the zero-rate updates and the velocity diverged)
 #: ended 1354 m and 64 m/s off at sigmas of 120 m and 6 m/s, invalid and locked out.  The result stays invalid
 #: (:data:`STILL_FAST_S`): the restart recovers the navigation, not the alignment's assumption
+#: windows (of ``static_window_s``) an IMU-quiet stretch needs before its mean gyro rate counts as a bias
+#: (:meth:`_FineStrategy._still_gyro_bias`): the scatter of fewer means cannot show a slow rotation (a hull
+#: rolling in waves, 2 windows: its x gyro's mean 23 sigma off the bias)
+QUIET_MIN_WINDOWS = 4
 STILL_RESTART_S = 3.0
 
 
@@ -610,8 +614,9 @@ class _FineStrategy(Strategy):
         self._still_n = 0
         #: the IMU-quiet stretch going on and the last one that ended, whatever the aids say (a hovering
         #: multirotor drifts in its gusts but hardly turns: its gyros show their bias): (n, sum of the windows'
-        #: mean rates, sum of their variances, sum of the squared mean rates)
-        self._quiet: list = [0, np.zeros(3), np.zeros(3), np.zeros(3)]
+        #: mean rates, sum of their variances, sum of the squared mean rates, first and last window's mean
+        #: specific force, duration s)
+        self._quiet: list = [0, np.zeros(3), np.zeros(3), np.zeros(3), None, None, 0.0]
         self._quiet_last: list | None = None
         # GNSS horizontal velocity (N, W) summed over the IMU-quiet windows before the start: the drift
         # of a boat carried by a current (and the wind) that the IMU cannot see (for the track start)
@@ -648,10 +653,13 @@ class _FineStrategy(Strategy):
                 q[1] = q[1] + w.omega_b
                 q[2] = q[2] + w.omega_var
                 q[3] = q[3] + w.omega_b**2
+                q[4] = w.f_b if q[4] is None else q[4]
+                q[5] = w.f_b
+                q[6] += w.T
             elif q[0]:
-                if q[0] >= 2:
+                if q[0] >= QUIET_MIN_WINDOWS:
                     self._quiet_last = q
-                self._quiet = [0, np.zeros(3), np.zeros(3), np.zeros(3)]
+                self._quiet = [0, np.zeros(3), np.zeros(3), np.zeros(3), None, None, 0.0]
             self._add_drift(w, aids)
             if w.static and not _aids_say_accelerating(w, aids, self._gnss_before):
                 if self._lev_last_f is False:  # a new stretch after an acceleration
@@ -890,10 +898,10 @@ class _FineStrategy(Strategy):
         bias states, and with a consumer gyro's 2 deg/s that is a tilt of 10 deg in 5 s (population seed 1 CI
         member 194, a consumer quadrotor: 12.4 deg off at the filter's start; the filter's linearisation then
         took its roll sigma from 1.4 to 0.7 deg while it stayed 2.85 deg off, exactly ``b_y / g``)."""
-        q = self._quiet if self._quiet[0] >= 2 else self._quiet_last
+        q = self._quiet if self._quiet[0] >= QUIET_MIN_WINDOWS else self._quiet_last
         if q is None or not (math.isfinite(roll) and math.isfinite(pitch)):
             return None
-        n, w_sum, var_sum, w2_sum = q
+        n, w_sum, var_sum, w2_sum, f0, f1, T = q
         e = self.ctx.imu_errors
         lat = self.ctx.lat_rad
         u = euler_to_dcm(roll, pitch, 0.0)[2]  # the Up axis in body axes while still
@@ -903,7 +911,10 @@ class _FineStrategy(Strategy):
         var_w = var_sum / n
         scatter = np.maximum(w2_sum / n - (w_sum / n) ** 2, 0.0) * n / (n - 1)
         rotating = scatter > var_w * (1.0 + 3.0 * math.sqrt(2.0 / (n - 1)))
-        R = np.diag(var + np.where(rotating, scatter - var_w, 0.0)) \
+        # and the turn of its specific force across it, as a rate (a hull rolling in waves: the force stays
+        # vertical as the body turns; a multirotor's turns with its body, whence the scatter above)
+        turn = np.cross(f0 / np.linalg.norm(f0), f1 / np.linalg.norm(f1)) / T
+        R = np.diag(var + np.where(rotating, scatter - var_w, 0.0) + turn**2) \
             + (OMEGA_IE * math.cos(lat)) ** 2 * (np.eye(3) - np.outer(u, u))
         p0 = e.gyro_bias_total_rps**2
         if not p0 > 4.0 * float(np.linalg.eigvalsh(R)[-1]):
