@@ -37,8 +37,12 @@ NAV = EXAMPLES / "search-navgrade.toml"
 
 @pytest.mark.slow
 def test_mems_gnss_search_beats_holding_still_and_moves():
-    """MEMS IMU + GNSS: holding still gives no heading at all; the best plan found accelerates."""
-    out = search(MEMS, budget_s=40.0, trials=4, seed=0)
+    """MEMS IMU + GNSS: holding still gives no heading at all; the best plan found accelerates.
+
+    8 trials: with 4 the best plan (a 306 deg turn at 1.6 deg/s) ended 0.995 below the acceleration run's return,
+    the bound's edge, and 1.12 below once the track start removed the still gyro bias (its heading error 1.58 ->
+    1.98 deg); the 8-trial search finds a plan 0.01 below it (heading 0.10 deg off)."""
+    out = search(MEMS, budget_s=40.0, trials=8, seed=0)
     best, base = out["best"], out["baselines"]
     hold = base["hold still"]
     assert hold["abs_heading_error_deg"] == 180.0 and hold["heading_sigma_deg"] is None
