@@ -126,6 +126,11 @@ def _print_drive(args: argparse.Namespace) -> int:
         print(f"  {p:9s} {f['physics_hz']:5.0f} Hz   {r['whole_run']:8.1f}x  {r['raw_physics']:10.1f}x  "
               f"{r['physics_stage']:12.1f}x  {r['imu_gnss_synthesis']:13.0f}x  {r['estimator']:8.0f}x  "
               f"{f['ratio_run_to_raw']:6.2f}  {f['ratio_imu_and_strapdown_to_raw']:8.3f}")
+        two = f.get("two_processes")
+        if two:
+            same = "same result" if two["same_result"] else "RESULT DIFFERS"
+            print(f"    2 processes          {two['whole_run']:8.1f}x  (the truth on a second process, "
+                  f"alignlab run --jobs 2; {same})    {two['ratio_run_to_raw']:6.2f}")
     for k, v in fig.items():
         if k.startswith("speedup_over_"):
             print(f"whole run speed-up       {v:.2f}x over {k[len('speedup_over_'):]} (same run)")

@@ -9,6 +9,7 @@ from pathlib import Path
 from alignlab.envs.cli.output import EXIT_EXPECT, EXIT_OK, dumps, output_file, progress_bar, run_with_progress
 from alignlab.envs.run.frames import FRAMES, convert_result
 from alignlab.envs.run.montecarlo import draw_run, import_ray, run_monte_carlo
+from alignlab.envs.run.pipeline import pipelined_truth
 from alignlab.envs.run.runner import Run
 from alignlab.envs.run.score import expect_block, verdict_lines
 from alignlab.envs.scenario.schema import Scenario, load_scenario
@@ -24,7 +25,9 @@ def configure(r: argparse.ArgumentParser) -> None:
     r.add_argument("--runs", type=int, default=1, help="Monte Carlo runs over sensor errors (truth reused)")
     r.add_argument("--run", type=int, default=None, metavar="K",
                    help="run draw K of a Monte Carlo alone (bit-identical to draw K of --runs N)")
-    r.add_argument("--jobs", type=int, default=1, help="local worker processes for --runs")
+    r.add_argument("--jobs", type=int, default=1,
+                   help="local worker processes for --runs; with a single run, 2 or more simulate the vehicle on a "
+                        "process of its own while this one runs the sensors and the strategy (the same result)")
     r.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="where --runs execute: local processes, or a Ray cluster (optional extra alignlab[ray])")
     r.add_argument("--address", default=None, help="Ray cluster address host:port (default: RAY_ADDRESS, else local)")
@@ -79,12 +82,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
             bar.close()
     elif log_path is not None:
         res = run_with_progress(sc, lambda progress: _run_logged(sc, log_path, progress, args.run,
-                                                                 args.vary_disturbances, start_ns))
+                                                                 args.vary_disturbances, start_ns, args.jobs))
     elif args.run is not None:
         res = run_with_progress(sc, lambda progress: draw_run(sc, args.run, args.vary_disturbances).run(progress),
                                 desc=f"{sc.name} draw {args.run}")
     else:
-        res = run_with_progress(sc, lambda progress: Run(sc).run(progress))
+        # --jobs 2+: the vehicle on a second process (envs/run/pipeline.py), the same bytes
+        res = run_with_progress(sc, lambda progress: Run(sc, truth=pipelined_truth(sc) if args.jobs > 1 else None)
+                                .run(progress))
     res.update(expect_block(sc, res))
     filled = preset_filled(sc)
     if filled and isinstance(res.get("sensors", {}).get("gnss"), dict):
@@ -135,7 +140,7 @@ def log_start_ns(sc: Scenario, start_time: str | None) -> int:
 
 
 def _run_logged(sc: Scenario, log_path: Path, progress, draw: int | None = None, vary: bool = False,
-                start_ns: int | None = None) -> dict:
+                start_ns: int | None = None, jobs: int = 1) -> dict:
     from importlib.metadata import version
 
     from alignlab.envs.records.logtime import start_time_ns_of
@@ -148,7 +153,10 @@ def _run_logged(sc: Scenario, log_path: Path, progress, draw: int | None = None,
                      version=version("alignlab"), origin=(sc.lat_rad, sc.lon_rad, sc.site.height_m),
                      run_metadata=draw_meta,
                      start_time_ns=start_time_ns_of(sc.site.date) if start_ns is None else start_ns) as rec:
-        run = Run(sc, recorder=rec) if draw is None else draw_run(sc, draw, vary, recorder=rec)
+        if draw is not None:
+            run = draw_run(sc, draw, vary, recorder=rec)
+        else:
+            run = Run(sc, truth=pipelined_truth(sc) if jobs > 1 else None, recorder=rec)
         res = run.run(progress)
         res.update(expect_block(sc, res))
         rec.result(res)

@@ -36,6 +36,7 @@ import numpy as np
 
 from alignlab.envs.records.writer import RunRecorder
 from alignlab.envs.run.montecarlo import run_monte_carlo
+from alignlab.envs.run.pipeline import fork_available, pipelined_truth
 from alignlab.envs.run.runner import Run, make_vehicle, rng_for, simulate_truth
 from alignlab.envs.scenario.schema import Scenario, load_scenario
 
@@ -96,9 +97,11 @@ def _raw_physics_s(sc: Scenario, n_steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def _timed_run(sc: Scenario, recorder=None) -> tuple[float, Run, dict]:
+def _timed_run(sc: Scenario, recorder=None, pipelined: bool = False) -> tuple[float, Run, dict]:
+    """Wall time, the run and its result of one run of ``sc``; ``pipelined``: its truth on a second
+    process (:func:`~alignlab.envs.run.pipeline.pipelined_truth`, ``alignlab run --jobs 2``)."""
     t0 = time.perf_counter()
-    run = Run(sc, recorder=recorder)
+    run = Run(sc, truth=pipelined_truth(sc) if pipelined else None, recorder=recorder)
     res = run.run()
     return time.perf_counter() - t0, run, res
 
@@ -245,6 +248,11 @@ def drive(duration_s: float = 1800.0, truth_s: float = 300.0, profiles: tuple[st
                          "estimator": duration_s / max(tm["strategy"], 1e-9)},
             "ratio_run_to_raw": wall / raw, "ratio_imu_and_strapdown_to_raw": (synth + tm["strategy"]) / raw,
             "heading_error_deg": res["final"].get("heading_error_deg")}
+        if fork_available():        # the same run with its truth on a second process (alignlab run --jobs 2)
+            wall2, _, res2 = _timed_run(sc, pipelined=True)
+            out["profiles"][prof]["two_processes"] = {
+                "wall_s": wall2, "whole_run": duration_s / wall2, "ratio_run_to_raw": wall2 / raw,
+                "same_result": res2 == res}
     if len(profiles) > 1:
         a, b = (out["profiles"][p]["wall_s"] for p in profiles[:2])
         out["speedup_over_" + profiles[1]] = b / a
