@@ -109,7 +109,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from alignlab.estimator.nav.kernels import normal_gravity_s, radii_s
 from alignlab.estimator.nav.strapdown import NavState, Strapdown, exp_so3
@@ -308,8 +308,11 @@ MA_COL = np.array([p[1] for p in MA_PAIRS], dtype=np.int64)
 @functools.lru_cache(maxsize=256)
 def _chi2_ppf(p: float, dof: int) -> float:
     """``scipy.stats.chi2.ppf(p, dof)``, remembered: the same few (p, dof) come back at every update of
-    the NIS monitor, and one scipy.stats call costs ~1 ms (6 % of a gymnasium step, cProfile)."""
-    return float(chi2.ppf(p, dof))
+    the NIS monitor, and one scipy.stats call costs ~1 ms (6 % of a gymnasium step, cProfile).  Computed
+    as scipy.stats does it (``chi2._ppf``: ``2 gammaincinv(dof / 2, p)``, the same bits), from
+    scipy.special alone: importing scipy.stats costs ~1.1 s more at the start of every filter's process
+    (2026-12-18, the 2-core machine, idle)."""
+    return float(2 * gammaincinv(dof / 2, p))
 
 
 @njit(cache=True)

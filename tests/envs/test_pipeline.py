@@ -84,10 +84,11 @@ def test_closing_or_dropping_a_stream_stops_its_child():
     assert not _children()
 
 
-def test_cli_jobs_2_prints_the_same_json(tmp_path, capsys):
+def test_cli_jobs_2_prints_the_same_json_and_logs_the_same_bytes(tmp_path, capsys):
     path = tmp_path / "car.toml"
     path.write_text(make_scenario(**CASES["car"]).to_toml())
-    assert main(["run", str(path), "--json"]) == 0
+    assert main(["run", str(path), "--json", "--log", str(tmp_path / "serial.mcap")]) == 0
     serial = capsys.readouterr().out
-    assert main(["run", str(path), "--json", "--jobs", "2"]) == 0
+    assert main(["run", str(path), "--json", "--jobs", "2", "--log", str(tmp_path / "two.mcap")]) == 0
     assert capsys.readouterr().out == serial and json.loads(serial)["final"]["t_s"] == 6.0
+    assert (tmp_path / "two.mcap").read_bytes() == (tmp_path / "serial.mcap").read_bytes()

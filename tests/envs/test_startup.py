@@ -56,3 +56,13 @@ def test_run_of_a_coarse_strategy_imports_no_heavy_module(tmp_path):
     assert r["code"] in (0, 1)
     assert [m for m in r["loaded"] if not m.startswith("scipy")] == []
     assert r["loaded"] == [], "the flicker fit cache was not used"
+
+
+def test_run_of_a_fine_strategy_imports_neither_scipy_stats_nor_the_filter_library(tmp_path):
+    """The filter's chi-square quantiles come from scipy.special (scipy.stats is ~1.1 s more at the start of
+    every in-motion run, 2026-12-18) and its update is compiled (not filterpy's)."""
+    r = _loaded(["run", "car-gnss-inmotion", "--set", "duration_s=3", "--json"], tmp_path)
+    assert r["code"] in (0, 1)
+    assert "alignlab.estimator.nav.filter" not in r["loaded"]          # (the probe lists heavy modules only)
+    assert "scipy.special" in r["loaded"], "the probe did not reach the filter"
+    assert not [m for m in r["loaded"] if m.startswith(("scipy.stats", "filterpy"))]
