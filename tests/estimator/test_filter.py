@@ -13,6 +13,7 @@ from alignlab.estimator.nav.filter import (
     InsFilter,
     ProcessNoise,
     StateLayout,
+    _chi2_ppf,
     _joseph_update,
     attitude_error_jacobian,
     discretize,
@@ -556,3 +557,15 @@ def test_a_hold_that_fixes_the_tilt_corrects_the_tilt_bias_sum_through_the_bias(
     Kp = Pi @ K
     IKH = np.eye(n) - Kp @ H
     np.testing.assert_allclose(f.P, IKH @ P0 @ IKH.T + Kp @ R @ Kp.T, rtol=1e-9, atol=1e-15)
+
+
+def test_the_gate_and_monitor_quantiles_are_scipy_stats_chi2_bit_for_bit():
+    """The filter computes chi-square quantiles from scipy.special (start-up: scipy.stats is ~1.1 s to import):
+    the same bits as ``scipy.stats.chi2.ppf`` for the default gate and monitor probabilities and user gates, up
+    to the monitor's window of 50 updates of 6 components; and the 99.99 % quantile of 1 dof is 15.137."""
+    from scipy.stats import chi2
+
+    for p in (0.9999, 0.999, 0.51, 0.9, 0.99, 0.999999):
+        for dof in range(1, 301):
+            assert _chi2_ppf(p, dof) == float(chi2.ppf(p, dof)), (p, dof)
+    assert _chi2_ppf(0.9999, 1) == pytest.approx(15.137, abs=1e-3)
