@@ -6,7 +6,7 @@ strategy, the score).  Run one after the other, a chunk costs their sum; here th
 ``k + 1`` is simulated in a forked child process while this process turns chunk ``k`` into
 measurements and an estimate, so that a long run costs about the slower of the two.  On the
 1800 s drive of ``alignlab bench --drive`` the truth is ~60 % of a serial run at 500 Hz physics
-(docs/physics.md "Speed of a whole run").
+(docs/physics.md "The truth on a second process").
 
 The child runs exactly the generator of :func:`~alignlab.envs.run.runner.simulate_truth` that a
 serial run would, on the vehicle built (and settled) here before the fork, so the chunks, and the
@@ -15,8 +15,8 @@ a pickle (~110 kB a simulated second at 500 Hz: well under a millisecond).  The 
 the reader by at most one chunk and the pipe's buffer (64 kB on Linux: a 1 s chunk is larger, so
 its ``send`` returns only once this process reads it), which bounds the memory.  An exception in the
 child (a physics-guard trip, a MuJoCo warning) is raised here, the same type and message, at the
-chunk where the serial run would raise it.  Closing the stream early (an ``[expect]`` abort, an
-exception in the strategy) stops the child.
+chunk where the serial run would raise it.  Closing the stream early (a caller that stops reading,
+an exception in the strategy) or dropping it unread stops the child.
 
 Needs the ``fork`` start method (Linux, macOS): elsewhere :func:`pipelined_truth` returns the
 serial stream.  It is used by ``alignlab run SCENARIO --jobs 2`` (a single run) and measured by
@@ -81,7 +81,8 @@ def forked_stream(chunks: Iterator[TruthChunk], timers: dict, label: str) -> Ite
     ctx = _mp().get_context("fork")
     recv_end, send_end = ctx.Pipe(duplex=False)
     for stream in (sys.stdout, sys.stderr):             # nothing buffered here is written twice by the child
-        stream.flush()
+        if stream is not None:
+            stream.flush()
     proc = ctx.Process(target=_produce, args=(chunks, timers, send_end), daemon=True,
                        name=f"alignlab-truth-{os.getpid()}")
     proc.start()
