@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import inspect
 import json
+import re
 from typing import Any
 
 from alignlab.envs.cli.output import EXIT_OK, dumps
@@ -36,8 +37,12 @@ def _first_sentence(doc: str | None) -> str:
     text = " ".join((doc or "").strip().split("\n\n")[0].split())
     if text.startswith("``") and ":" in text[:40]:  # "``name``: what it does"
         text = text.split(":", 1)[1].strip()
-    end = text.find(". ")
+    # the first ". " that ends a sentence: not the abbreviations of a reference ("Eq. 45", "e.g. x")
+    end = next((m.start() for m in _SENTENCE_END.finditer(text)), -1)
     return (text if end < 0 else text[:end + 1]).rstrip()
+
+
+_SENTENCE_END = re.compile(r"(?<!\bEq)(?<!\bEqs)(?<!\be\.g)(?<!\bi\.e)(?<!\bcf)(?<!\bvs)(?<!\bsec)(?<!\bch)(?<!\bFig)\. ")
 
 
 def _field(name: str, f: Any) -> dict:

@@ -260,7 +260,9 @@ class AtSeaOptions(FineOptions):
 
 @register
 class GnssAtSea(_FineStrategy):
-    """``gnss-at-sea``: a vessel underway or drifting (module docstring)."""
+    """``gnss-at-sea``: a vessel underway or drifting, with no still period: a velocity-aided inertial-frame coarse
+    stage from the GNSS velocity (the heading from the Earth's rotation of gravity), then the filter with GNSS
+    position and velocity and, where fitted, dual-antenna heading (see the module docstring)."""
 
     name = "gnss-at-sea"
     requires = ("gnss",)

@@ -77,6 +77,10 @@ def test_list_strategies_vehicles_manoeuvres_sensors(capsys):
     st = {it["name"]: it for it in _list(capsys, "strategies")}
     assert st["gnss-odometer"]["requires"] == ["gnss", "odometer"] and st["gyrocompass"]["uses_earth_rate"]
     assert all(it["description"] for it in st.values())
+    # a description is a whole sentence: not cut at a reference's abbreviation ("(Eq. 45-46)")
+    assert all(it["description"].endswith(".") and it["description"].count("(") == it["description"].count(")")
+               for it in st.values()), {k: v["description"] for k, v in st.items()}
+    assert "(Eq. 45-46)" in st["gnss-inmotion"]["description"]
     veh = {it["name"]: it for it in _list(capsys, "vehicles")}
     assert set(veh) == {"car", "boat", "quadrotor"}
     assert {"name": "heading_deg", "default": 0.0, "ge": -360.0, "le": 360.0} in veh["car"]["options"]
