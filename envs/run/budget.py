@@ -23,10 +23,11 @@ from importlib import resources
 
 import numpy as np
 
-from alignlab.envs.scenario.context import declared_drift_nw_mps, imu_error_model
+from alignlab.envs.scenario.context import declared_drift_nw_mps, floats_free, imu_error_model
 from alignlab.envs.scenario.schema import Scenario
 from alignlab.estimator.alignment.at_sea import AtSeaOptions
 from alignlab.estimator.alignment.fine import DEFAULT_BIAS_CORR_TIME_S
+from alignlab.estimator.alignment.strategies import get_strategy
 from alignlab.estimator.budget import equations as B
 from alignlab.estimator.budget.at_sea import AtSeaInputs, wave_roll_rms_rad
 from alignlab.estimator.budget.scenario import BudgetInputs, contributions
@@ -347,12 +348,15 @@ def budget_inputs(sc: Scenario, method: str | None = None, duration_s: float | N
               gyro_scale_factor=float(g.scale_factor), gyro_misalignment_rad=float(g.misalignment_rad),
               accel_misalignment_rad=float(a.misalignment_rad),
               accel_instability_derivative=a.bias_model == "flicker")
+    # the fine strategies' still updates: the option, else on but on a floating vehicle that is not moored (fine.py)
+    still = getattr(get_strategy(kw["method"]), "still_updates", None)
+    zupt = still(st.zupt, floats_free(sc)) if still is not None else bool(st.zupt)
     kw.update(speed_profile=ms.speed_profile,
               initial_heading_sigma_rad=math.radians(st.initial_heading_sigma_deg or 2.0),
-              zupt_sigma_mps=st.zupt_sigma_mps if st.zupt else None, zupt_rate_hz=1.0 / st.static_window_s,
+              zupt_sigma_mps=st.zupt_sigma_mps if zupt else None, zupt_rate_hz=1.0 / st.static_window_s,
               # zero-rate updates come with the ZUPTs; a filter started from the GNSS track takes the
               # still period's vertical rate as a prior (fine.py)
-              still_vertical_rate=bool(st.zupt or st.initial_heading_deg is None),
+              still_vertical_rate=bool(zupt or st.initial_heading_deg is None),
               nhc_sigma_mps=st.nhc_sigma_mps)
     if "gnss" in aid:
         gn = aid["gnss"]

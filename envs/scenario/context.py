@@ -107,8 +107,14 @@ def alignment_context(sc: ScenarioLike, initial: TruthState | None = None) -> Al
         lat_rad=sc.lat_rad, lon_rad=sc.lon_rad, h_m=sc.site.height_m, imu_rate_hz=sc.imu.rate_hz,
         imu_errors=imu_error_model(sc.imu), options=sc.strategy_options, initial_state=nav0,
         sensors=frozenset(sc.aiding), manoeuvres=tuple(m.kind for m in sc.manoeuvres),
-        drift_velocity_nw_mps=declared_drift_nw_mps(sc),
+        drift_velocity_nw_mps=declared_drift_nw_mps(sc), floating=floats_free(sc),
     )
+
+
+def floats_free(sc: ScenarioLike) -> bool:
+    """True for a vehicle that floats and is not moored (a boat adrift or under way): when it holds it is still
+    through the water, never over ground."""
+    return sc.vehicle.kind == "boat" and not getattr(sc.vehicle, "moored", False)
 
 
 def declared_drift_nw_mps(sc: ScenarioLike) -> tuple[float, float] | None:

@@ -282,9 +282,12 @@ class GnssAtSea(_FineStrategy):
     def _source_hint(cls) -> str:
         return "needs [gnss]"
 
+    @classmethod
+    def still_updates(cls, zupt: bool | None, floating: bool) -> bool:
+        return False                            # a floating hull never stands still
+
     def __init__(self, ctx: AlignmentContext) -> None:
         super().__init__(ctx)
-        self.zupt = False                       # a floating hull never stands still
         if "covariance_rate_hz" not in self.options.model_fields_set:
             # the lever-arm velocity of the mast antenna uses the filter's mean rate over a covariance
             # interval: at 10 Hz its 0.05 s lag on a rolling hull (10 m mast, 5 deg/s roll at a 7 s

@@ -467,7 +467,10 @@ class FineOptions(MagneticOptions):
         "IMU has one: a turn of angle A about one axis tilts the other two by m A (default: the strategies "
         "that follow a moving vehicle, gnss-inmotion, gnss-odometer, auto, gnss-at-sea)"))
     # static windows
-    zupt: bool = Field(True, description="zero-velocity and zero-rate updates in static windows")
+    zupt: bool | None = Field(None, description=(
+        "zero-velocity and zero-rate updates in static windows (default: on, except for gnss-inmotion, "
+        "gnss-odometer and auto on a floating vehicle that is not moored: a hull that holds is "
+        "still through the water, carried by the current and moved by the waves, not still over ground)"))
     zupt_sigma_mps: float = Field(0.01, gt=0.0, description="m/s: zero-velocity update one-sigma")
     static_window_s: float = Field(0.5, gt=0.0, le=10.0, description="s: static detection window")
     # aids
@@ -522,10 +525,20 @@ class _FineStrategy(Strategy):
     #: carry the gyro scale factor states (``sg``) at the IMU's declared scale factor (with its asymmetry's
     #: half) when it has one and ``estimate_scale_factors`` / ``gyro_scale_factor_ppm`` are not given
     gyro_scale_factor_states: ClassVar[bool] = False
+    #: still updates (``zupt``) by default on a floating vehicle that is not moored (``AlignmentContext.floating``):
+    #: only the strategies whose still model carries the drift (static-fine, multi-position: the declared current)
+    still_updates_afloat: ClassVar[bool] = False
     Options = FineOptions
     options: FineOptions
 
     # ------------------------------------------------------------------ checks
+    @classmethod
+    def still_updates(cls, zupt: bool | None, floating: bool) -> bool:
+        """Whether the still windows get zero-velocity and zero-rate updates: the ``zupt`` option when given,
+        else on except on a floating vehicle that is not moored (``floating``) for the strategies whose still
+        model does not carry its drift (:attr:`still_updates_afloat`)."""
+        return bool(zupt) if zupt is not None else (cls.still_updates_afloat or not floating)
+
     @classmethod
     def possible_sources(cls, ctx: AlignmentContext) -> list[str]:
         out = []
@@ -576,7 +589,12 @@ class _FineStrategy(Strategy):
         self._last_reinit_t = -math.inf  # s -- the last GNSS restart (REINIT_STREAK_S)
         self._reinit_streak = 0  # GNSS restarts in a row that did not hold
         o = self.options
-        self.zupt = o.zupt
+        # a floating hull never stands still over ground (the current carries it, the waves move it): no still
+        # updates unless the strategy models the drift itself (static-fine, multi-position) or they are asked for.
+        # Population seed 23 member 265, a boat under power stopping after a run in sea state 1 with a 0.13 m/s
+        # current, auto on a navigation IMU: pitch 8.1 sigma off (0.042 deg at 0.005 deg) and the velocity 13 sigma
+        # with them, 1.9 / 0.1 / 0.4 sigma (heading, pitch, roll) without
+        self.zupt = self.still_updates(o.zupt, ctx.floating)
         self.detector = StaticDetector(ctx.imu_rate_hz, o.static_window_s, e.gyro_arw_rpss, e.accel_vrw_mpsps)
         # inertial-frame by default: it tolerates sway and vibration, and equals gyrocompassing when still
         self._coarse_cls = InertialFrame if o.coarse == "inertial-frame" else Gyrocompass
@@ -1398,6 +1416,7 @@ class StaticFine(_FineStrategy):
     or ``initial_heading_deg``)."""
 
     name = "static-fine"
+    still_updates_afloat = True     # its still model is relative to the declared drift (_apply_zupt)
     #: a rotation by Theta tilts the level by the gyro misalignment times Theta (att-mg = C G(w_b)): the
     #: multi-position subclass rotates by design, and a static-fine vehicle that rotates is measured the same
     #: way; without them multi-position's level ended 8-13 sigma off after a 90 deg turn (population seed 1

@@ -137,6 +137,8 @@ class AlignmentContext:
     drift_velocity_nw_mps : (North, West) m/s -- a velocity over ground the operator declares and the IMU
         cannot see (a floating vehicle drifting with the current), or None; static methods count its
         effect (Eq. 18-21) in their sigmas
+    floating : the vehicle floats free (a boat that is not moored): a window in which it holds is still through
+        the water, not over ground (the current carries it, the waves and the wind move it)
     """
 
     lat_rad: float
@@ -149,6 +151,7 @@ class AlignmentContext:
     sensors: frozenset[str] = frozenset()
     manoeuvres: tuple = ()
     drift_velocity_nw_mps: tuple[float, float] | None = None
+    floating: bool = False
 
 
 @dataclass

@@ -33,9 +33,10 @@ BOAT = {
 }
 
 
-def _run(**dvl):
+def _run(strategy: dict | None = None, **dvl):
     d = copy.deepcopy(BOAT)
     d["dvl"].update(dvl)
+    d["strategy"].update(strategy or {})
     r = Run(validate_scenario(d))
     f = r.run()["final"]
     e = r.last_estimate
@@ -62,8 +63,9 @@ def test_filter_starts_from_the_dvl_velocity_of_a_boat_in_a_current():
 @pytest.mark.slow
 def test_refused_dvl_updates_reinitialise_the_velocity():
     # bottom lock lost over the hold: the filter starts at rest while the current carries the boat (the
-    # zero-velocity updates hold it at 0), so the first DVL updates are refused: 25 in a row restart it
-    f, e, lock = _run(outages_s=[[0.0, 14.0]])
+    # zero-velocity updates, asked for: a floating hull gets none by default, hold it at 0), so the first DVL
+    # updates are refused: 25 in a row restart it
+    f, e, lock = _run({"zupt": True}, outages_s=[[0.0, 14.0]])
     w = [x for x in f["warnings"] if "re-initialised" in x]
     print(f"\nDVL restart: {w}; velocity error {f['velocity_error_mps']:.3f} m/s, refused {e.extra['rejected_by_kind']}")
     assert len(w) == 1 and f"{REINIT_REFUSALS} DVL updates refused" in w[0]
@@ -71,4 +73,15 @@ def test_refused_dvl_updates_reinitialise_the_velocity():
     assert lock is None
     assert e.extra["rejected_by_kind"]["dvl"] == REINIT_REFUSALS  # accepted from the restart on
     assert e.extra["updates"]["dvl"] > 40
+    _honest(f, e)
+
+
+@pytest.mark.slow
+def test_without_still_updates_afloat_the_dvl_is_not_refused_after_an_outage():
+    """The same outage with the default: no zero-velocity update holds the drifting hull at 0 (AlignmentContext
+    .floating), so the DVL's first updates after it are accepted and nothing needs a restart."""
+    f, e, lock = _run(outages_s=[[0.0, 14.0]])
+    assert not any("re-initialised" in x for x in f["warnings"]), f["warnings"]
+    assert e.extra["rejected_by_kind"].get("dvl", 0) == 0 and e.extra["updates"]["dvl"] > 40
+    assert lock is None
     _honest(f, e)
