@@ -350,13 +350,13 @@ def budget_inputs(sc: Scenario, method: str | None = None, duration_s: float | N
               accel_instability_derivative=a.bias_model == "flicker")
     # the fine strategies' still updates: the option, else on but on a floating vehicle that is not moored (fine.py)
     still = getattr(get_strategy(kw["method"]), "still_updates", None)
-    zupt = still(st.zupt, floats_free(sc)) if still is not None else bool(st.zupt)
+    zupt, zaru = still(st.zupt, floats_free(sc)) if still is not None else (bool(st.zupt), bool(st.zupt))
     kw.update(speed_profile=ms.speed_profile,
               initial_heading_sigma_rad=math.radians(st.initial_heading_sigma_deg or 2.0),
               zupt_sigma_mps=st.zupt_sigma_mps if zupt else None, zupt_rate_hz=1.0 / st.static_window_s,
-              # zero-rate updates come with the ZUPTs; a filter started from the GNSS track takes the
+              # the zero-rate updates of the still windows, or a filter started from the GNSS track takes the
               # still period's vertical rate as a prior (fine.py)
-              still_vertical_rate=bool(zupt or st.initial_heading_deg is None),
+              still_vertical_rate=bool(zaru or st.initial_heading_deg is None),
               nhc_sigma_mps=st.nhc_sigma_mps)
     if "gnss" in aid:
         gn = aid["gnss"]

@@ -283,8 +283,8 @@ class GnssAtSea(_FineStrategy):
         return "needs [gnss]"
 
     @classmethod
-    def still_updates(cls, zupt: bool | None, floating: bool) -> bool:
-        return False                            # a floating hull never stands still
+    def still_updates(cls, zupt: bool | None, floating: bool) -> tuple[bool, bool]:
+        return False, False                     # a floating hull never stands still
 
     def __init__(self, ctx: AlignmentContext) -> None:
         super().__init__(ctx)

@@ -468,9 +468,9 @@ class FineOptions(MagneticOptions):
         "that follow a moving vehicle, gnss-inmotion, gnss-odometer, auto, gnss-at-sea)"))
     # static windows
     zupt: bool | None = Field(None, description=(
-        "zero-velocity and zero-rate updates in static windows (default: on, except for gnss-inmotion, "
-        "gnss-odometer and auto on a floating vehicle that is not moored: a hull that holds is "
-        "still through the water, carried by the current and moved by the waves, not still over ground)"))
+        "zero-velocity and zero-rate updates in static windows (default: both, except for gnss-inmotion, "
+        "gnss-odometer and auto on a floating vehicle that is not moored, the zero-rate update alone: a hull "
+        "that holds is still through the water, carried by the current and moved by the waves, not over ground)"))
     zupt_sigma_mps: float = Field(0.01, gt=0.0, description="m/s: zero-velocity update one-sigma")
     static_window_s: float = Field(0.5, gt=0.0, le=10.0, description="s: static detection window")
     # aids
@@ -525,19 +525,23 @@ class _FineStrategy(Strategy):
     #: carry the gyro scale factor states (``sg``) at the IMU's declared scale factor (with its asymmetry's
     #: half) when it has one and ``estimate_scale_factors`` / ``gyro_scale_factor_ppm`` are not given
     gyro_scale_factor_states: ClassVar[bool] = False
-    #: still updates (``zupt``) by default on a floating vehicle that is not moored (``AlignmentContext.floating``):
-    #: only the strategies whose still model carries the drift (static-fine, multi-position: the declared current)
+    #: zero-velocity updates (``zupt``) by default on a floating vehicle that is not moored
+    #: (``AlignmentContext.floating``): only the strategies whose still model carries the drift (static-fine,
+    #: multi-position: the declared current); the others keep the zero-rate update alone
     still_updates_afloat: ClassVar[bool] = False
     Options = FineOptions
     options: FineOptions
 
     # ------------------------------------------------------------------ checks
     @classmethod
-    def still_updates(cls, zupt: bool | None, floating: bool) -> bool:
-        """Whether the still windows get zero-velocity and zero-rate updates: the ``zupt`` option when given,
-        else on except on a floating vehicle that is not moored (``floating``) for the strategies whose still
-        model does not carry its drift (:attr:`still_updates_afloat`)."""
-        return bool(zupt) if zupt is not None else (cls.still_updates_afloat or not floating)
+    def still_updates(cls, zupt: bool | None, floating: bool) -> tuple[bool, bool]:
+        """Whether the still windows get (zero-velocity, zero-rate) updates: both or neither as the ``zupt``
+        option says when given; else both, but on a floating vehicle that is not moored (``floating``) the
+        zero-rate update alone for the strategies whose still model does not carry its drift
+        (:attr:`still_updates_afloat`): a hull that holds turns with the Earth, but the current carries it."""
+        if zupt is not None:
+            return bool(zupt), bool(zupt)
+        return cls.still_updates_afloat or not floating, True
 
     @classmethod
     def possible_sources(cls, ctx: AlignmentContext) -> list[str]:
@@ -589,12 +593,16 @@ class _FineStrategy(Strategy):
         self._last_reinit_t = -math.inf  # s -- the last GNSS restart (REINIT_STREAK_S)
         self._reinit_streak = 0  # GNSS restarts in a row that did not hold
         o = self.options
-        # a floating hull never stands still over ground (the current carries it, the waves move it): no still
-        # updates unless the strategy models the drift itself (static-fine, multi-position) or they are asked for.
-        # Population seed 23 member 265, a boat under power stopping after a run in sea state 1 with a 0.13 m/s
-        # current, auto on a navigation IMU: pitch 8.1 sigma off (0.042 deg at 0.005 deg) and the velocity 13 sigma
-        # with them, 1.9 / 0.1 / 0.4 sigma (heading, pitch, roll) without
-        self.zupt = self.still_updates(o.zupt, ctx.floating)
+        # a floating hull never stands still over ground (the current carries it, the waves move it): no zero-velocity
+        # update unless the strategy models the drift itself (static-fine, multi-position) or it is asked for; the
+        # zero-rate update stays (in calm water a holding hull turns with the Earth: the only gyro bias a MEMS IMU
+        # gets before it moves).  Population seed 23 member 265, a boat under power stopping after a run in sea
+        # state 1 with a 0.13 m/s current, auto on a navigation IMU: pitch 8.1 sigma off (0.042 deg at 0.005 deg)
+        # and the velocity 13 sigma with the zero-velocity updates; member 226, a consumer IMU on a boat holding
+        # 14 s in calm water, then a run and a turn with a DVL: 37.5 deg of heading off at 4.4 deg (-8.5 sigma)
+        # without the zero-rate updates of the hold
+        self.zero_velocity, zero_rate = self.still_updates(o.zupt, ctx.floating)
+        self.zupt = self.zero_velocity or zero_rate
         self.detector = StaticDetector(ctx.imu_rate_hz, o.static_window_s, e.gyro_arw_rpss, e.accel_vrw_mpsps)
         # inertial-frame by default: it tolerates sway and vibration, and equals gyrocompassing when still
         self._coarse_cls = InertialFrame if o.coarse == "inertial-frame" else Gyrocompass
@@ -1319,8 +1327,9 @@ class _FineStrategy(Strategy):
             f.hold_linearization(False)
             return
         # the window's gyro noise also drove the attitude: its ZARU variance is doubled (not counted twice)
-        ok = f.update_stack([meas.zero_velocity(f, self.options.zupt_sigma_mps),
-                             meas.zero_rate(f, w.omega_b, 2.0 * w.omega_var)], joint=True)
+        zaru = meas.zero_rate(f, w.omega_b, 2.0 * w.omega_var)
+        items = [meas.zero_velocity(f, self.options.zupt_sigma_mps), zaru] if self.zero_velocity else [zaru]
+        ok = f.update_stack(items, joint=True)
         # a still body: the sensor error couplings keep the attitude of the stretch's first still window; a stop
         # after the vehicle moved corrects the tilt-bias sum through the bias (the first still stretch levels)
         f.hold_linearization(all(ok), tilt_from_bias=self._moved)
