@@ -216,6 +216,8 @@ def config_error_from_validation(exc: ValidationError, prefix: str,
         return ConfigError(f"{key} must be {_BOUNDS[etype]} {shown}{got}", key)
     if etype == "finite_number":
         return ConfigError(f"{key} must be a finite number{got}", key)
+    if etype == "int_parsing_size":                  # a float beyond the integers pydantic reads (seed = 1e30)
+        return ConfigError(f"{key} must be an integer below 2^63{got}", key)
     node = _node_at(model, loc)
     if etype == "literal_error":
         what = str(loc[-1]) if loc and isinstance(loc[-1], str) else "value"

@@ -28,6 +28,7 @@ CASES = [
     ("bad manoeuvre", scenario_dict(manoeuvre=[{"hold_s": 5}, {"accelerate": {"to_speed_mps": 10, "over_s": -1}}]),
      "manoeuvre[1].accelerate.over_s"),
     ("unknown grade", scenario_dict(imu={"grade": "military"}), "imu.grade"),
+    ("a seed beyond the integers", {**scenario_dict(), "seed": 1e30}, "seed must be an integer below 2^63, got 1e+30"),
 ]
 
 
