@@ -162,6 +162,7 @@ def test_boat_speed_turn_and_rotate(voyage):
     cruise = (t > 18) & (t < 25)
     assert np.abs(u_w[cruise] - 5.0).max() < 0.1
     h = np.degrees(np.unwrap(dcm_to_euler(d["C_nb"])[2]))
+    h -= 360.0 * np.round(h[0] / 360.0)                                   # heading 0 may start as 359.99...
     end_turn = np.searchsorted(t, 25.0 + 18.0 + 8.0)
     assert h[end_turn] == pytest.approx(90.0, abs=1.5)                    # turned to starboard (East)
     assert d["pos_w"][end_turn, 1] < -10.0                                # went East (world y = West)
@@ -219,3 +220,27 @@ def test_moored_boat_stays_at_its_mooring():
     print(f"moored: heading {h[0]:.1f} -> {h[-1]:.1f} deg, bow excursion "
           f"{np.abs(bow[:, :2] - bow[0, :2]).max():.2f} m")
     assert abs(((h[-1] - 180.0) + 180.0) % 360.0 - 180.0) < 30.0
+
+
+@pytest.mark.parametrize("engine", [
+    pytest.param(True, marks=pytest.mark.xfail(strict=True, reason=(
+        "known defect (session 15): under power the boat starts from the engine-off drift and the helmsman's hold "
+        "slows it to zero speed through the water over the first ~5 s; starting it in the hold (a trial) broke five "
+        "tests calibrated on the old start (docs/figures.md)"))),
+    False])
+def test_a_boat_starts_in_the_steady_state_of_its_hold(engine):
+    """Under power the helmsman holds zero speed through the water; adrift the boat moves with the current and the
+    wind.  Either way t = 0 should be that steady state: no transient for a levelling to read as tilt (population
+    seed 29 member 196 starts from the engine-off drift under power and slows by 0.5 m/s over 5 s: 0.62 deg of
+    pitch at a 0.05 deg sigma, 10.7 sigma in roll after its turn)."""
+    cur, wind = (0.22, 0.21), (3.58, -4.37)
+    b = Boat(_plan({"hold_s": 10}), heading_deg=64.6, engine=engine, current_nw_mps=cur, wind_nw_mps=wind)
+    d = _run(b, 6)
+    v = d["v_n"][:, :2]
+    acc = np.linalg.norm(v[-1] - v[0]) / (d["t_s"][-1] - d["t_s"][0])
+    assert acc < 2e-3, acc                                       # m/s^2 (was 0.1 under power)
+    u_w = np.einsum("ki,ki->k", v - np.array(cur), d["C_nb"][:, :2, 0])  # speed through the water, along the hull
+    if engine:
+        assert np.abs(u_w).max() < 0.01, np.abs(u_w).max()     # held at zero through the water
+    else:
+        assert np.abs(u_w).max() > 0.05                          # adrift: the wind pushes it through the water
