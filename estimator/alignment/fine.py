@@ -60,7 +60,7 @@ from pydantic import Field
 
 from alignlab.estimator.alignment.coarse import Gyrocompass, InertialFrame, level_from_f
 from alignlab.estimator.alignment.heading import MagneticOptions
-from alignlab.estimator.alignment.motion import MotionMonitor, judge_static, transport_heading_rad
+from alignlab.estimator.alignment.motion import LevelTurn, MotionMonitor, judge_static, transport_heading_rad
 from alignlab.estimator.alignment.strategies import AlignmentContext, Estimate, Strategy, register
 from alignlab.estimator.nav.strapdown import NavState, Strapdown, as_increments
 from alignlab.models.earth import OMEGA_IE, normal_gravity, radii
@@ -615,6 +615,9 @@ class _FineStrategy(Strategy):
         self._lev_f = np.zeros(3)
         self._lev_T = 0.0
         self._lev_last_f = None
+        #: the gyros' rotation over the level stretch: the level at the filter's start instant, not the stretch's
+        #: mean (:meth:`_level`)
+        self._lev_turn = LevelTurn(3.0 * e.gyro_bias_total_rps + OMEGA_IE)
         self._t = _NAN
         self.filter: InsFilter | None = None
         self._phaseB: Strapdown | None = None
@@ -654,13 +657,25 @@ class _FineStrategy(Strategy):
         self._gnss_before: tuple[float, NDArray] | None = None
 
     # ------------------------------------------------------------------ levelling
-    def _level(self) -> tuple[float, float, float]:
-        """Roll, pitch (rad) and their one-sigma from the latest static stretch (Eq. 2-4)."""
+    def _level(self, at: Literal["mean", "end", "block_start"] = "mean") -> tuple[float, float, float]:
+        """Roll, pitch (rad) and their one-sigma from the latest static stretch (Eq. 2-4): of the stretch's mean
+        attitude (``"mean"``), or turned by the gyros to the attitude at the end of the last block (``"end"``)
+        or at its start (``"block_start"``) with what the turn leaves in the sigma (:class:`LevelTurn`: a
+        rocking hull ends its stretch away from its mean level; population seed 1 member 141, a boat under
+        power in sea state 1 with a strategic IMU, started its filter 0.46 deg off in roll at a 0.05 deg sigma
+        and ended 8 sigma off)."""
         if self._lev_T <= 0:
             return _NAN, _NAN, _NAN
-        roll, pitch = level_from_f(self._lev_f / self._lev_T)
+        f = self._lev_f / self._lev_T
         e = self.ctx.imu_errors
         s = math.hypot(e.accel_bias_total_mps2, e.accel_vrw_mpsps / math.sqrt(self._lev_T)) / self.g
+        if at != "mean":
+            lt = self._lev_turn
+            t_at = self._t_block_end if at == "end" else self._t_block_start
+            delta, s_turn = lt.turn(lt.theta if at == "end" else lt.theta_before, t_at)
+            f = f - np.cross(delta, f)
+            s = math.hypot(s, s_turn)
+        roll, pitch = level_from_f(f)
         return roll, pitch, s
 
     def _add_windows(self, windows: list[Window], aids: Mapping[str, Any]) -> bool:
@@ -691,10 +706,13 @@ class _FineStrategy(Strategy):
                 if self._lev_last_f is False:  # a new stretch after an acceleration
                     self._lev_f[:] = 0.0
                     self._lev_T = 0.0
+                    self._lev_turn.reset()
                 self._lev_f += w.f_b * w.T
                 self._lev_T += w.T
+                self._lev_turn.take(w.t_start_s, w.t_s, True)
                 self._lev_last_f = True
             else:
+                self._lev_turn.take(w.t_start_s, w.t_s, False)
                 self._lev_last_f = False
             moved |= moving
         self._moved |= moved
@@ -751,6 +769,8 @@ class _FineStrategy(Strategy):
 
     def _coarse_stage(self, t, a, u, aids, windows) -> None:
         self._t_block_end = float(t[-1])
+        self._t_block_start = float(t[0]) - 1.0 / self.ctx.imu_rate_hz
+        self._lev_turn.add_block(t, a)
         moving_now = any(not w.static or _aids_say_moving(w, aids) for w in windows)
         if self._coarse is not None and not self._moved and not moving_now:
             self._coarse.process(_Block(t, a, u), aids)
@@ -764,25 +784,27 @@ class _FineStrategy(Strategy):
     def _try_start(self, t, a, u, aids, moving_now):
         """(C_nb, heading_sigma, tilt_sigma, v_n, v_sigma) to start the filter at the block end, or None."""
         roll, pitch, s_lev = self._level()
+        # the filter starts at the block's end: from the level at that instant (the mean level gives the headings)
+        start_level = self._level("end")
         for src in self.sources:
             if src == "given" and self._lev_T >= self._level_s and not self._moved:
                 h = math.radians(self.options.initial_heading_deg)
                 sh = math.radians(self.options.initial_heading_sigma_deg)
-                return self._level_start(roll, pitch, h, sh, s_lev, src, aids)
+                return self._level_start(*start_level, h, sh, src, aids)
             if src == "gyrocompass" and self._coarse is not None and not self._moved:
                 est = self._coarse_estimate()
                 if self._lev_T >= self._coarse_s and math.isfinite(est.heading_rad) \
                         and math.degrees(est.heading_sigma_rad) < MAX_START_HEADING_SIGMA_DEG:
                     sh = min(PRIOR_INFLATION * est.heading_sigma_rad, math.radians(MAX_START_HEADING_SIGMA_DEG))
-                    return self._level_start(est.roll_rad, est.pitch_rad, est.heading_rad, sh, s_lev, src, aids)
+                    return self._level_start(est.roll_rad, est.pitch_rad, s_lev, est.heading_rad, sh, src, aids)
             if src == "dual_antenna" and self._lev_T >= self._level_s and not self._moved:
                 r = self._dual_antenna_heading(aids.get("dual_antenna"), roll, pitch)
                 if r is not None:
-                    return self._level_start(roll, pitch, r[0], r[1], s_lev, src, aids)
+                    return self._level_start(*start_level, r[0], r[1], src, aids)
             if src == "magnetometer" and self._lev_T >= self._level_s and not self._moved:
                 r = self._magnetic_heading(aids.get("magnetometer"), roll, pitch, s_lev)
                 if r is not None and math.degrees(r[1]) < MAX_START_HEADING_SIGMA_DEG:
-                    return self._level_start(roll, pitch, r[0], r[1], s_lev, src, aids)
+                    return self._level_start(*start_level, r[0], r[1], src, aids)
             if src == "track":
                 r = self._track(t, a, u, aids, roll, pitch, moving_now)
                 if r is not None:
@@ -793,7 +815,7 @@ class _FineStrategy(Strategy):
         """The coarse method's estimate, for the ``gyrocompass`` heading source (a subclass may widen its sigmas)."""
         return self._coarse.estimate()
 
-    def _level_start(self, roll, pitch, heading, s_heading, s_lev, src, aids):
+    def _level_start(self, roll, pitch, s_lev, heading, s_heading, src, aids):
         self._heading_source = src
         C = euler_to_dcm(roll, pitch, heading)
         s_tilt = max(PRIOR_INFLATION * s_lev, math.radians(0.05))
@@ -861,37 +883,28 @@ class _FineStrategy(Strategy):
             if not (moving_now and math.isfinite(roll)):
                 return None
             # start a strapdown at the start of this block from the last levelled attitude, heading 0
+            # (the level turned to the attitude at that instant: a hull rocking in the waves is not at its mean)
+            self._phaseB_level = self._level("block_start")
             nav = NavState(float(t[0]) - 1.0 / self.ctx.imu_rate_hz, self.ctx.lat_rad, self.ctx.lon_rad,
-                           self.ctx.h_m, np.zeros(3), euler_to_dcm(roll, pitch, 0.0))
+                           self.ctx.h_m, np.zeros(3), euler_to_dcm(*self._phaseB_level[:2], 0.0))
             self._phaseB = Strapdown(nav)
             self._phaseB_t0 = nav.t_s
-            self._phaseB_level = self._level()
             self._phaseB_bg = self._still_gyro_bias(roll, pitch)
             self._phaseB_process(t, a, u)
         g = aids.get("gnss")
         if g is None or not len(g.t_s) or not g.valid[-1]:
             return None
         v = np.asarray(g.v_n[-1], float)
-        speed = math.hypot(v[0], v[1])
-        if speed < self.options.track_speed_mps:
+        course = self._course_heading(g, v)
+        if course is None:
             return None
-        # the course through the water: the track less the drift seen while still (current + leeway).
-        # Under way the current stays but the leeway changes (it cannot be told from the current), so
-        # the crab angle of the whole drift across the track stays in the sigma as one more term.
-        d = self._drift(g)
-        v_w = v.copy()
-        v_w[:2] -= d
-        if math.hypot(v_w[0], v_w[1]) < 0.5 * self.options.track_speed_mps:
-            return None
-        crab = abs(float(d[0] * v_w[1] - d[1] * v_w[0])) / float(np.hypot(v_w[0], v_w[1])) ** 2
         st = self._phaseB.state
         _, _, h_ins = dcm_to_euler(st.C_nb)
-        delta = _azimuth(v_w) - float(h_ins)
+        delta = course[0] - float(h_ins)
         c, s = math.cos(delta), math.sin(delta)
         Rz = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # Rz(-delta): heading + delta
         C = Rz @ st.C_nb
-        sh = math.hypot(g.velocity_sigma_mps / speed,
-                        math.radians(self.options.track_heading_sigma_deg), math.atan(crab))
+        sh = course[1]
         TB = st.t_s - self._phaseB_t0
         e = self.ctx.imu_errors
         wh = OMEGA_IE * math.cos(self.ctx.lat_rad) * 2.0 * abs(math.sin(0.5 * delta))
@@ -901,6 +914,25 @@ class _FineStrategy(Strategy):
                            + (s_bg * TB) ** 2 + e.gyro_arw_rpss**2 * TB)
         self._heading_source = "track"
         return C, sh, max(s_tilt, math.radians(0.05)), v, math.hypot(g.velocity_sigma_mps, 0.05)
+
+    def _course_heading(self, g: Any, v: NDArray) -> tuple[float, float] | None:
+        """The heading (rad) the GNSS velocity ``v`` (NWU) gives and its one-sigma, once the horizontal speed
+        reaches ``track_speed_mps``; None below.  The course through the water: the track less the drift seen
+        while still (current + leeway).  Under way the current stays but the leeway changes (it cannot be
+        told from the current), so the crab angle of the whole drift across the track stays in the sigma as
+        one more term, with the speed noise's and ``track_heading_sigma_deg`` (sideslip, mounting)."""
+        speed = math.hypot(v[0], v[1])
+        if not speed >= self.options.track_speed_mps:
+            return None
+        d = self._drift(g)
+        v_w = np.asarray(v, float).copy()
+        v_w[:2] -= d
+        if math.hypot(v_w[0], v_w[1]) < 0.5 * self.options.track_speed_mps:
+            return None
+        crab = abs(float(d[0] * v_w[1] - d[1] * v_w[0])) / float(np.hypot(v_w[0], v_w[1])) ** 2
+        sh = math.hypot(g.velocity_sigma_mps / speed,
+                        math.radians(self.options.track_heading_sigma_deg), math.atan(crab))
+        return _azimuth(v_w), sh
 
     def _phaseB_process(self, t, a, u) -> None:
         """Run the track start's strapdown over a block, less the still gyro bias when there is one."""
@@ -1212,19 +1244,31 @@ class _FineStrategy(Strategy):
         dx = np.zeros(9)
         dx[0:3] = pos.z
         v = np.asarray(g.v_n[i], float)
+        s_head = math.radians(MAX_START_HEADING_SIGMA_DEG)
+        how = ""
         if np.all(np.isfinite(v)):
             dx[3:6] = f.sd.v_n - v
+            # a heading the track contradicts is the lock-out's cause (a given heading 15 deg off at a 1 deg
+            # sigma: two restarts that kept it ended 12.8 deg off at a 1.85 deg sigma): the track's, as at a start
+            course = self._course_heading(g, v)
+            if course is not None:
+                _, _, h_f = dcm_to_euler(f.sd.C_nb)
+                dh = (course[0] - float(h_f) + math.pi) % TWO_PI - math.pi
+                if abs(dh) > 3.0 * math.hypot(course[1], float(np.sqrt(f.P[f.layout["att"], f.layout["att"]][2, 2]))):
+                    dx[8] = -dh                    # psi about Up = -heading change (C <- Exp(psi) C)
+                    s_head = max(s_head, course[1])
+                    how = f", heading {math.degrees(dh):+.1f} deg to the GNSS track"
         _, _, s_lev = self._level()
         s_tilt = max(PRIOR_INFLATION * s_lev, math.radians(0.5)) if math.isfinite(s_lev) else math.radians(1.0)
-        # a restart that did not hold (the next within REINIT_STREAK_S): its tilt prior did not cover the error,
-        # so each such restart doubles it, up to REINIT_MAX_TILT_DEG
+        # a restart that did not hold (the next within REINIT_STREAK_S): its priors did not cover the error,
+        # so each such restart doubles them, up to REINIT_MAX_TILT_DEG for the tilt, 4 times for the heading
         self._reinit_streak = self._reinit_streak + 1 if te - self._last_reinit_t < REINIT_STREAK_S else 0
         self._last_reinit_t = te
         s_tilt = min(s_tilt * 2.0**self._reinit_streak, max(s_tilt, math.radians(REINIT_MAX_TILT_DEG)))
+        s_head *= 2.0 ** min(self._reinit_streak, 2)
         s_pos = np.sqrt(np.diag(pos.R)) + 0.05
-        f.reinitialise(dx, {"pos": s_pos, "vel": REINIT_VELOCITY_SIGMA_MPS,
-                            "att": [s_tilt, s_tilt, math.radians(MAX_START_HEADING_SIGMA_DEG)]},
-                       f"filter re-initialised at t={te:.0f} s: {n_refused} GNSS updates refused")
+        f.reinitialise(dx, {"pos": s_pos, "vel": REINIT_VELOCITY_SIGMA_MPS, "att": [s_tilt, s_tilt, s_head]},
+                       f"filter re-initialised at t={te:.0f} s: {n_refused} GNSS updates refused{how}")
 
     def _odo_lever(self, o) -> NDArray:
         la = getattr(o, "lever_arm_b", None)

@@ -419,3 +419,82 @@ def _block_vibration(tau: np.ndarray, a: np.ndarray, u: np.ndarray, dt: float) -
     total = np.cross(th, u).sum(axis=0) / dt
     corr = np.cross(th - th.mean(axis=0), u - u.mean(axis=0)).sum(axis=0) / dt
     return np.concatenate([total, corr])
+
+
+class LevelTurn:
+    """The body's rotation from its mean attitude over a level stretch to the attitude at a given time,
+    from the gyros (a rocking hull's level is the mean of its rocking; a filter that starts from it at one
+    instant starts off by the sway at that instant).
+
+    The stretch is a run of windows (``(t_start, t_end]``, in time order) whose samples are kept or not;
+    :meth:`add_block` takes each block's angle increments (in the order the windows consume them),
+    :meth:`take` one window.  With ``theta(t)`` the summed angle increments (small angles, body axes),
+    ``theta_fit(t) = mean(theta) + beta (t - mean(t))`` its least-squares line over the kept samples (the
+    Earth rate and the gyro bias, which must not read as a rotation; ``beta`` within ``beta_max`` of zero per
+    axis, the largest trend the IMU's bias and the Earth rate can make, so that a short stretch's sway does not
+    pass for one), the turn at ``t`` is ``theta(t) - theta_fit(t)`` (as the dual-antenna levelling's
+    :meth:`~alignlab.estimator.alignment.heading._Levelling.end_rotation`, with a fitted line for its chord).
+    """
+
+    def __init__(self, beta_max_rps: float) -> None:
+        self.beta_max = float(beta_max_rps)
+        self.theta = np.zeros(3)          # rad: summed increments through the last block
+        self.theta_before = np.zeros(3)   # rad: the same before the last block
+        self._t_ref = math.nan
+        self._bt = np.empty(0)            # samples not yet consumed by a window: times, theta
+        self._bc = np.empty((0, 3))
+        self.reset()
+
+    def reset(self) -> None:
+        """A new stretch."""
+        self.n = 0
+        self._s = np.zeros(3)     # sum theta
+        self._st = 0.0            # sum tau
+        self._stt = 0.0           # sum tau^2
+        self._sth = np.zeros(3)   # sum tau theta
+        self._sqq = np.zeros(3)   # sum theta^2
+
+    def add_block(self, t: np.ndarray, dtheta: np.ndarray) -> None:
+        if not len(t):
+            return
+        if not math.isfinite(self._t_ref):
+            self._t_ref = float(t[0])
+        cum = self.theta + np.cumsum(dtheta, axis=0)
+        self.theta_before, self.theta = self.theta, cum[-1].copy()
+        self._bt = np.concatenate([self._bt, np.asarray(t, float) - self._t_ref])
+        self._bc = np.concatenate([self._bc, cum])
+
+    def take(self, t_start_s: float, t_end_s: float, keep: bool) -> None:
+        """Consume the samples of the window ``(t_start_s, t_end_s]``; into the stretch's sums if ``keep``."""
+        j = int(np.searchsorted(self._bt, t_end_s - self._t_ref, side="right"))
+        if keep:
+            i = int(np.searchsorted(self._bt, t_start_s - self._t_ref, side="right"))
+            tau, c = self._bt[i:j], self._bc[i:j]
+            self.n += len(tau)
+            self._s += c.sum(axis=0)
+            self._st += float(tau.sum())
+            self._stt += float(tau @ tau)
+            self._sth += tau @ c
+            self._sqq += np.einsum("ij,ij->j", c, c)
+        self._bt, self._bc = self._bt[j:], self._bc[j:]
+
+    def turn(self, theta_at: np.ndarray, t_s: float) -> tuple[np.ndarray, float]:
+        """rad -- the rotation (3,) from the stretch's mean attitude to the attitude at ``t_s`` (``theta_at``
+        its summed increments: :attr:`theta` at the last block's end, :attr:`theta_before` at its start), and
+        the one-sigma (rad) of what it leaves: the slope's error over ``t_s - mean(t)`` (from the scatter
+        about the line, capped at ``beta_max``) and the second-order part of the sway's mean, half its mean
+        square.  Zero and 0 before two samples."""
+        n = self.n
+        if n < 2 or not math.isfinite(self._t_ref):
+            return np.zeros(3), 0.0
+        tm, qm = self._st / n, self._s / n
+        stt = self._stt - n * tm * tm
+        beta = (self._sth - n * tm * qm) / stt if stt > 0.0 else np.zeros(3)
+        beta = np.clip(beta, -self.beta_max, self.beta_max)
+        dt = t_s - self._t_ref - tm
+        delta = np.asarray(theta_at, float) - qm - beta * dt
+        # scatter about the line: sum (q - qm)^2 - beta^2 stt
+        var = np.maximum(self._sqq / n - qm * qm - beta * beta * stt / n, 0.0)
+        s_beta = np.minimum(np.sqrt(var / stt) if stt > 0.0 else np.full(3, self.beta_max), self.beta_max)
+        horiz = float(np.sum(var))
+        return delta, math.hypot(float(np.linalg.norm(s_beta)) * abs(dt), 0.5 * horiz)

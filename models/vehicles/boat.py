@@ -670,13 +670,20 @@ class Boat(MujocoVehicle):
         wc = self.wave_components
         self._W = np.column_stack([wc, np.exp(-wc[:, 1] * self.draft_m)]) if len(wc) else np.zeros((0, 7))
 
-        # initial state: calm-water equilibrium (exact), moving with the current
+        # initial state: calm-water equilibrium (exact): adrift, the drift of the current and the wind; under
+        # power, the steady state of the helmsman's hold (zero speed through the water, the wind's leeway)
         d = self.data
         d.qpos[:3] = [0.0, 0.0, self.kg_m - self.draft_m]
         half = -0.5 * self.heading0_rad                  # yaw about Up = -heading
         d.qpos[3:7] = [math.cos(half), 0.0, 0.0, math.sin(half)]
         d.qvel[:] = 0.0
-        d.qvel[:2] = self._drift_velocity()
+        held = self.engine and not self.moored
+        if held:
+            d.qvel[:2], thrust0 = self._held_velocity()
+            lo, hi = self.thrust_range_n
+            self._u[self._a_thr] = min(hi, max(lo, thrust0))
+        else:
+            d.qvel[:2] = self._drift_velocity()
         bow = d.qpos[:2] + c["X_BOW"] * np.array([math.cos(half * 2), math.sin(half * 2)])
         P[P_ANCHX], P[P_ANCHY] = bow
         P[P_MOORED] = 1.0 if self.moored else 0.0
@@ -697,7 +704,8 @@ class Boat(MujocoVehicle):
         # helmsman state (the plan's own state is in self._schedule)
         self._dtc = self._ctrl_every * self.physics_dt
         self._psi_u = self._schedule.psi_cmd = self._measure(self._state)[1]
-        self._integral = 0.0
+        self._integral = (min(2.0, max(-2.0, float(self._u[self._a_thr]) / (self._m_eff * self.KI_SPEED)))
+                          if held else 0.0)
         self._ap_integral = 0.0                     # the autopilot's heading-error integral (rad s)
         self._beam_m = h.beam_m
         if self.wave_drift and len(self.wave_components):
@@ -889,6 +897,30 @@ class Boat(MujocoVehicle):
 
         v, info, _, _ = fsolve(net, c, full_output=True, xtol=1e-13)
         return v if float(np.abs(info["fvec"]).max()) < 1e-6 else c
+
+    def _held_velocity(self) -> tuple[NDArray, float]:
+        """The steady state of the helmsman's hold under power, in calm water: zero speed through the water
+        along the hull, a leeway across it whose water drag balances the wind's side force, and the thrust (N)
+        that balances the wind's surge force.  Returns the velocity over ground (North, West; m/s) and that
+        thrust; the current alone and no thrust if it has no solution (then the speed loop finds it)."""
+        from scipy.optimize import fsolve
+
+        c, w = np.array(self.current_nw_mps), np.array(self.wind_nw_mps)
+        ch, sh = math.cos(self.heading0_rad), math.sin(self.heading0_rad)
+        ex, ey = np.array([ch, -sh]), np.array([sh, ch])        # hull x, y axes in (North, West)
+        k = self._c
+        kw = 0.5 * RHO_AIR * k["WIND_CDA"]
+
+        def net(x):
+            vb, thrust = x
+            v = c + vb * ey
+            a = w - v
+            return -(k["Y_V"] * vb + k["Y_VV"] * vb * abs(vb)) * ey + kw * np.linalg.norm(a) * a + thrust * ex
+
+        x, info, ok, _ = fsolve(net, [0.0, 0.0], full_output=True, xtol=1e-13)
+        if ok != 1 or float(np.abs(info["fvec"]).max()) > 1e-6:
+            return c, 0.0
+        return c + x[0] * ey, float(x[1])
 
     # ---------------------------------------------------------- measurement
     def _measure(self, S: NDArray) -> tuple[float, float, float]:

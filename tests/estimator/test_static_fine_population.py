@@ -104,7 +104,9 @@ def test_static_fine_on_a_boat_drifting_south_follows_the_drift():
 def test_static_fine_on_an_ideal_imu_boat_in_waves_is_honest():
     """Member 996: a boat in sea state 1, ideal IMU, 38 s: the inertial-frame fit read its few cm/s of wave
     velocity as heading (7.7 deg off at 0.059 deg, every static window refused, valid); now the coarse
-    heading carries the fit's residual term and the result is within three sigma."""
+    heading carries the fit's residual term and the result is within three sigma.  (Until the boat under power
+    started in its hold's steady state, it started from the engine-off drift, which the hold then slowed, and the
+    result was 3.6 deg off at a 2.8 deg sigma; now 0.02 deg at 0.33 deg.)"""
     raw = {"duration_s": 38.0, "seed": 1541019141, "site": {"lat_deg": 14.854, "lon_deg": 78.237, "height_m": 0.0},
            "vehicle": {"kind": "boat", "heading_deg": 33.7, "engine": True, "sea_state": 1, "wave_from_deg": 78.0,
                        "wind_nw_mps": [2.08, 3.66]},
@@ -112,7 +114,8 @@ def test_static_fine_on_an_ideal_imu_boat_in_waves_is_honest():
            "strategy": {"method": "static-fine"}}
     f = _final(raw)
     assert _honest(f), f
-    assert f["heading_sigma_deg"] > 1.0 and abs(f["heading_error_deg"]) > 1.0  # the waves' heading, both
+    # the waves' heading is in the sigma: the ideal IMU alone gyrocompasses to 1e-6 deg
+    assert f["heading_sigma_deg"] > 0.1
 
 
 def test_static_fine_on_a_boat_that_gets_under_way_is_invalid():

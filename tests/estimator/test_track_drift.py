@@ -9,6 +9,10 @@ refused five fixes, re-initialised with a 2 deg heading sigma and ended at 3.55 
 5.95 sigma in pitch (0.82 deg at 0.23 deg, 0.026 deg at 0.0044 deg).  The track start now subtracts
 the GNSS drift seen before the vehicle moved on its own (the course through the water) and keeps the
 drift's crab angle in the heading sigma (leeway and current cannot be told apart).
+
+Since the boat under power starts in its hold's steady state (no slowing from the engine-off drift in its first
+seconds), its first quiet stretch is a single 0.5 s window at t = 0, and the hull rocks 0.5 deg in roll: the
+strapdown of the track start starts from that level turned by the gyros to its own start instant.
 """
 
 from __future__ import annotations
@@ -33,9 +37,16 @@ def test_boat_in_a_current_track_start_sees_the_crab_angle():
     sc = population_scenario(1, 141)
     sc["duration_s"] = 22.0
     sc["imu"]["rate_hz"] = 100
-    f = Run(validate_scenario(sc)).run()["final"]
+    res = Run(validate_scenario(sc)).run()
+    f, tl = res["final"], res["timeline"]
+    k = next(i for i, h in enumerate(tl["heading_error_deg"]) if h is not None)  # the filter's first second
     print(f"\nmember 141 at 22 s: heading {f['heading_error_deg']:.3g} at {f['heading_sigma_deg']:.3g} deg; "
-          f"{f['warnings']}")
+          f"{f['warnings']}; start t={tl['t_s'][k]:.0f} s roll {tl['roll_error_deg'][k]:.3f} deg")
+    # the track start's strapdown starts from the level turned to that instant by the gyros (LevelTurn), not
+    # the mean level of its 0.5 s stretch: 0.13 deg off in roll; from the mean, 0.46 deg at a 0.05 deg sigma,
+    # and the run ended 7.9 deg off in heading at a 1.16 deg sigma, 8.5 sigma in roll
+    assert abs(tl["roll_error_deg"][k]) < 0.25
+    assert abs(_z(f, "roll")) < 3.0 and abs(_z(f, "pitch")) < 3.0
     assert f["heading_source"] == "track"
     assert not any(w.startswith("filter re-initialised") for w in f["warnings"])
     assert abs(_z(f, "heading")) < 3.0

@@ -222,17 +222,14 @@ def test_moored_boat_stays_at_its_mooring():
     assert abs(((h[-1] - 180.0) + 180.0) % 360.0 - 180.0) < 30.0
 
 
-@pytest.mark.parametrize("engine", [
-    pytest.param(True, marks=pytest.mark.xfail(strict=True, reason=(
-        "known defect (session 15): under power the boat starts from the engine-off drift and the helmsman's hold "
-        "slows it to zero speed through the water over the first ~5 s; starting it in the hold (a trial) broke five "
-        "tests calibrated on the old start (docs/figures.md)"))),
-    False])
+@pytest.mark.parametrize("engine", [True, False])
 def test_a_boat_starts_in_the_steady_state_of_its_hold(engine):
     """Under power the helmsman holds zero speed through the water; adrift the boat moves with the current and the
-    wind.  Either way t = 0 should be that steady state: no transient for a levelling to read as tilt (population
-    seed 29 member 196 starts from the engine-off drift under power and slows by 0.5 m/s over 5 s: 0.62 deg of
-    pitch at a 0.05 deg sigma, 10.7 sigma in roll after its turn)."""
+    wind.  Either way t = 0 is that steady state: no transient for a levelling to read as tilt (population seed 29
+    member 196 started from the engine-off drift under power and slowed by 0.5 m/s over 5 s: 0.62 deg of pitch at
+    a 0.05 deg sigma, 10.7 sigma in roll after its turn).  Under power: the leeway that balances the wind's side
+    force and the thrust that balances its surge force (``Boat._held_velocity``), the thrust preset in the speed
+    loop's integral."""
     cur, wind = (0.22, 0.21), (3.58, -4.37)
     b = Boat(_plan({"hold_s": 10}), heading_deg=64.6, engine=engine, current_nw_mps=cur, wind_nw_mps=wind)
     d = _run(b, 6)
