@@ -212,8 +212,8 @@ def zero_rate(f: InsFilter, omega_ib_b: ArrayLike, var: ArrayLike, v_ref_n: Arra
     """Zero angular rate (relative to the Earth) update from the mean raw gyro rate ``omega_ib_b``
     (3,) rad/s of a static window.
 
-    ``z = (w_meas - bg)/(1 + sg) - C^T w_in = -dbg + C^T [w_in x] psi + noise``, variance ``var`` (3,)
-    (rad/s)^2, at least :data:`ZARU_SIGMA_FLOOR_RPS` squared; ``w_in = w_ie`` for a vehicle still on the
+    ``z = (w_meas - bg)/(1 + sg) - C^T w_in = -dbg + C^T [w_in x] psi - diag(C^T w_in) dsg + noise``, variance
+    ``var`` (3,) (rad/s)^2, at least :data:`ZARU_SIGMA_FLOOR_RPS` squared; ``w_in = w_ie`` for a vehicle still on the
     Earth, ``w_ie + w_en(v_ref_n)`` for one carried at ``v_ref_n`` (3,) m/s NWU (a declared drift): its
     navigation frame turns at the transport rate, which a zero-rate update about the Earth rate alone reads
     as a gyro bias, the heading error of Eq. 18-21 (``v_N / (R Omega cos L)``).
@@ -225,12 +225,18 @@ def zero_rate(f: InsFilter, omega_ib_b: ArrayLike, var: ArrayLike, v_ref_n: Arra
     if v_ref_n is not None:
         w_in = w_in + transport_rate_n(lat, f.sd.h_m, v_ref_n)
     w = (np.asarray(omega_ib_b, float) - f.bg) / (1.0 + f.sg)
-    z = w - C.T @ w_in
+    w_ref = C.T @ w_in
+    z = w - w_ref
     H = np.zeros((3, f.n))
     H[:, L["bg"]] = -np.eye(3)
     H[:, L["att"]] = C.T @ skew(w_in)
     if "sg" in L:
-        H[:, L["sg"]] = -np.diag(w)
+        # a scale-factor error scales the true rate, which the update's premise says is w_ref: the measured w
+        # would put the window's noise in H as well as in z, and the product's mean, noise^2 / S, walks the scale
+        # factor one way at every still window (population seed 23 member 287: a consumer gyro's z scale
+        # factor from 1.7 to 2.9 % in 100 s of standing still, its heading dragged 1.7 deg by the correlation
+        # its 270 deg rotation had built, 4 sigma off)
+        H[:, L["sg"]] = -np.diag(w_ref)
     return Measurement("zaru", z, H, np.diag(np.maximum(np.asarray(var, float), ZARU_SIGMA_FLOOR_RPS**2)))
 
 
@@ -241,7 +247,7 @@ def vertical_rate(f: InsFilter, omega_ib_b: ArrayLike, var: float, up_b: ArrayLi
     plus ``Omega sin L`` at latitude ``lat_rad``, whatever the heading.  Variance ``var`` (rad/s)^2
     (at least :data:`ZARU_SIGMA_FLOOR_RPS` squared).
 
-    ``z = up_b . (w_meas - bg)/(1 + sg) - Omega sin L = -up_b . dbg (- up_b . diag(w) dsg)``.
+    ``z = up_b . (w_meas - bg)/(1 + sg) - Omega sin L = -up_b . dbg (- up_b . diag(Omega sin L up_b) dsg)``.
     """
     L = f.layout
     u = np.asarray(up_b, float)
@@ -250,7 +256,8 @@ def vertical_rate(f: InsFilter, omega_ib_b: ArrayLike, var: float, up_b: ArrayLi
     H = np.zeros((1, f.n))
     H[0, L["bg"]] = -u
     if "sg" in L:
-        H[0, L["sg"]] = -u * w
+        # the true rate's known part, not the measured w (whose noise would bias the update: :func:`zero_rate`)
+        H[0, L["sg"]] = -u * (OMEGA_IE * math.sin(lat_rad) * u)
     return Measurement("still-vertical-rate", np.array([z]), H, np.array([[max(var, ZARU_SIGMA_FLOOR_RPS**2)]]))
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import inspect
+import math
 import re
 
 import numpy as np
@@ -33,9 +34,11 @@ CASES = {
                                                   LEVER_GNSS, white_fraction=0.6),
     "gnss-velocity": lambda f: meas.gnss_velocity(f, f.t_s, V_N + [0.05, -0.03, 0.02], 0.02, LEVER_GNSS),
     "zupt": lambda f: meas.zero_velocity(f, 0.01),
-    "zaru": lambda f: meas.zero_rate(f, [1e-5, -2e-5, 4e-5], np.array([1e-12, 2e-12, 3e-12])),
-    "still-vertical-rate": lambda f: meas.vertical_rate(f, [2e-5, -1e-5, 6e-5], 1e-12,
-                                                        C_NB.T @ [0.0, 0.0, 1.0], LAT),
+    # the still updates: the gyros read the Earth rate (their premise, in whose terms the scale factor's H is
+    # written: test_zero_rate_noise_does_not_walk_the_scale_factor) a little off
+    "zaru": lambda f: meas.zero_rate(f, _still_rate() + [1e-9, -2e-9, 1e-9], np.array([1e-12, 2e-12, 3e-12])),
+    "still-vertical-rate": lambda f: meas.vertical_rate(f, _still_rate(vertical=True) + [2e-9, -1e-9, 1e-9],
+                                                        1e-12, C_NB.T @ [0.0, 0.0, 1.0], LAT),
     "odometer": lambda f: meas.odometer(f, 6.3, 0.02, LEVER_ODO),
     "nhc": lambda f: meas.nonholonomic(f, 0.05, LEVER_ODO, sigma_vertical_mps=0.1),
     "dvl": lambda f: meas.body_velocity(f, C_NB.T @ V_N + [0.02, 0.01, -0.01], 0.01, LEVER_ODO),
@@ -55,6 +58,17 @@ FLOOR = {"gnss-position": 1e-6, "gnss-velocity": OMEGA_IE * np.linalg.norm(LEVER
 #: finite-difference step per error block
 STEPS = {"pos": 1e-3, "vel": 1e-4, "att": 1e-6, "bg": 1e-7, "ba": 1e-5, "sg": 1e-5, "sa": 1e-5,
          "ko": 1e-5, "mnt": 1e-6, "la": 1e-4, "mb": 1e-6, "gp": 1e-3, "vp": 1e-6, "ks": 1e-6, "vy": 1e-6}
+
+
+def _still_rate(vertical: bool = False) -> np.ndarray:
+    """What the gyros of :func:`_filter`'s state read when still (data: fixed, whatever error the Jacobian
+    perturbs): ``bg + (1 + sg) C^T w_ie``, or with ``vertical`` only the Earth rate's vertical part, as the
+    still-vertical-rate update assumes."""
+    f = _filter()
+    lat = f.sd.lat_rad
+    if vertical:
+        return f.bg + (1.0 + f.sg) * (f.sd.C_nb.T @ [0.0, 0.0, 1.0]) * OMEGA_IE * math.sin(lat)
+    return f.bg + (1.0 + f.sg) * (f.sd.C_nb.T @ (OMEGA_IE * np.array([math.cos(lat), 0.0, math.sin(lat)])))
 
 
 def _filter() -> InsFilter:
@@ -249,3 +263,29 @@ def test_site_velocity_builders_against_an_independent_model(kind, rows):
             fd = (zs[0] - zs[1]) / (2.0 * h)
             np.testing.assert_allclose(H[:, j], fd, atol=1e-4 if name == "att" else 1e-7, rtol=1e-6,
                                        err_msg=f"{kind} H[{name}]")
+
+
+def test_zero_rate_noise_does_not_walk_the_scale_factor():
+    """A still IMU's zero-rate windows carry noise far above the Earth rate (a consumer gyro's 0.5 s mean: ~100 deg/h
+    against 15 deg/h).  The scale factor's H is the true rate, which the update's premise says is the Earth rate:
+    with the measured rate there, the noise is in H as in z and every update moves the scale factor by about
+    ``P_sg noise^2 / S`` the same way (population seed 23 member 287: 1.7 -> 2.9 % in 100 s, 4 sigma of heading).
+    2000 windows with no process noise: the scale factors stay within 3 sigma of their start (their own update's
+    sigma); with the measured rate in H they walked to 14-16 %, 16 sigma."""
+    rng = np.random.default_rng(5)
+    layout = meas.state_layout({"sg"})
+    nav = NavState(0.0, 0.9, 0.2, 50.0, np.zeros(3), euler_to_dcm(0.01, -0.02, 2.0))
+    sig = {"pos": 1.0, "vel": 0.1, "att": [0.01, 0.01, 0.05], "bg": math.radians(1.0), "ba": 0.2, "sg": 0.01}
+    f = InsFilter(nav, sig, ProcessNoise(0.0, 0.0), layout, 200.0)
+    b_true = np.radians([0.8, -0.5, 0.3])
+    s_true = np.array([0.004, -0.006, 0.002])
+    w_true = f.sd.C_nb.T @ (OMEGA_IE * np.array([math.cos(0.9), 0.0, math.sin(0.9)]))
+    noise = math.radians(100.0 / 3600.0)
+    for _ in range(2000):
+        w = b_true + (1.0 + s_true) * w_true + noise * rng.standard_normal(3)
+        f.update_stack([meas.zero_rate(f, w, np.full(3, noise**2))])
+    s_sg = np.sqrt(np.diag(f.P[layout["sg"], layout["sg"]]))
+    print(f"\nscale factor estimate {f.sg} (true {s_true}), sigma {s_sg}")
+    assert np.all(np.abs(f.sg) < 3.0 * 0.01)          # no walk beyond the prior
+    assert np.all(np.abs(f.sg - s_true) < 3.0 * s_sg)  # within its own sigma of the truth (nearly the prior)
+    np.testing.assert_allclose(f.bg, b_true, atol=4.0 * noise / math.sqrt(2000))
