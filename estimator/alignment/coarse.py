@@ -603,6 +603,12 @@ class InertialFrame(Strategy):
             # a window that neither rotated nor moved keeps its still-case sigma, but not a motion the fit absorbed
             # unseen: a hover whose tilts stay within the allowance (tests/estimator/test_inertial_frame_displacement.py)
             still = self.fit_residual(C_n0b0)
+            if self.ctx.floating:
+                # a floating hull is never still: what the fit leaves is its wave motion (heave, sway), not an
+                # occupant's step the fit averages, and its level term stays in the tilt sigma (population seed 31
+                # member 134, an ideal IMU on a boat in sea state 1: roll 9.7e-5 deg off at a 5e-6 deg sigma, the
+                # VRW floor's, 19 sigma; the term is 2.0e-4 deg)
+                s_tilt = math.hypot(s_tilt, still["tilt_rad"])
             signal = OMEGA_IE * math.cos(self.ctx.lat_rad) * self._g * T**3 / 6.0
             if still["rms_m"] > RESIDUAL_SIGNAL_MAX * signal:
                 self.warn("fit-residual", f"motion left in the inertial-frame fit: {still['rms_m']:.2g} m RMS "
