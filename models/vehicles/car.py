@@ -317,7 +317,8 @@ class Car(MujocoVehicle):
     ROTATE_STEER_RAD = 0.55
     ROTATE_ACCEL_MPS2 = 0.5
     ROTATE_DECEL_MPS2 = 0.25        # speed scheduled on the remaining arc: sqrt(2 a s), then ...
-    ROTATE_GAIN = 0.5               # ... linear in the remaining arc (1/s) near the end
+    ROTATE_GAIN = 0.5               # ... linear in the remaining arc (1/s) near the end, ...
+    ROTATE_CRAWL_MPS = 0.15         # ... but never below a crawl, then the brakes within 0.2 deg of the target
     BRAKED_NOSLIP_ITERATIONS = 5
     #: N s/m: the locked tyre slides' damping while rolling (the lock's ~80 Hz give overdamped: the hub follows the
     #: knuckle, as on the rigid car)
@@ -754,11 +755,16 @@ class Car(MujocoVehicle):
         if sch.phase == "drive":
             R_turn = self.wheelbase_m / math.tan(self.ROTATE_STEER_RAD)
             s = rem * R_turn                                   # remaining arc, m (negative: overshoot)
+            # a driver crawls the last degrees and brakes: a reference that falls with the arc asks the wheel
+            # torque loop for centimetres per second, which it meets by stalling and lurching (a 180 deg rotate
+            # crept 1.8 deg over 16 s at up to 2 cm/s and 0.3 deg/s, which the static detector passes as still:
+            # population seed 31 member 158, a consumer IMU, pitch 7 sigma off after its zero-rate updates)
             v = min(self.ROTATE_SPEED_MPS, self.ROTATE_ACCEL_MPS2 * tau,
-                    math.sqrt(2.0 * self.ROTATE_DECEL_MPS2 * abs(s)), self.ROTATE_GAIN * abs(s))
+                    max(self.ROTATE_CRAWL_MPS, min(math.sqrt(2.0 * self.ROTATE_DECEL_MPS2 * abs(s)),
+                                                   self.ROTATE_GAIN * abs(s))))
             self._rot_v = math.copysign(v, s)
             self._rot_steer = -sgn * self.ROTATE_STEER_RAD
-            if abs(rem) < math.radians(0.2) and abs(u) < 0.03:
+            if abs(rem) < math.radians(0.2):
                 sch.phase = "stop"
             else:
                 return "drive"
