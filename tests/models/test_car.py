@@ -197,6 +197,27 @@ def test_rotate_180_ends_still():
     assert car.manoeuvre_name == "finished"
 
 
+@pytest.mark.parametrize("by_deg", [180.0, -90.0])
+def test_rotate_ends_without_a_creeping_tail(by_deg):
+    """A driver crawls the last degrees and brakes; the rotate does not stall and lurch towards its target at
+    centimetres per second (a 180 deg rotate once crept its last 1.8 deg over 16 s at up to 2 cm/s and 0.3
+    deg/s, which the static detector passes as still: population seed 31 member 158).  From 3 s after the heading
+    is within 2 deg of the target the car moves at under 1 cm/s (its suspension settling after the brakes), and it
+    ends within 0.3 deg of the target."""
+    car = Car(_plan({"hold_s": 1}, {"rotate": {"by_deg": by_deg}}, {"hold_s": 30}), heading_deg=150.7)
+    h0 = _heading_deg(car.initial().C_nb[0])
+    d = _run(car, 30)
+    rem = np.abs(((_heading_deg(d["C_nb"]) - h0 - by_deg) + 180.0) % 360.0 - 180.0)
+    speed = np.linalg.norm(d["v_n"], axis=1)
+    near = int(np.argmax(rem < 2.0))
+    after = near + 3000                                          # 3 s at the 1 kHz steps of _run
+    print(f"\nrotate {by_deg:+g}: within 2 deg at t={d['t_s'][near]:.1f} s, then at most "
+          f"{speed[after:].max() * 100:.2f} cm/s from 3 s later; {rem[-1]:.2f} deg off")
+    assert rem[near] < 2.0
+    assert speed[after:].max() < 0.01
+    assert rem[-1] < 0.3
+
+
 def test_append_manoeuvres_after_plan_ran_out(parked):
     car = Car(_plan({"hold_s": 1}))
     car.step(2000)
