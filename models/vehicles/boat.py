@@ -876,16 +876,21 @@ class Boat(MujocoVehicle):
         return lim if engine else dataclasses.replace(lim, manoeuvres=cls.DRIFTING.manoeuvres,
                                                       refusal=cls.DRIFTING.refusal)
 
+    def _calm_water(self) -> tuple[NDArray, NDArray, NDArray, NDArray, dict, float]:
+        """What the calm-water steady states solve with: the current and the wind (North, West; m/s), the hull's
+        x and y axes at the start heading in (North, West), the hull coefficients and ``0.5 rho_air C_D A`` of
+        the wind (kg/m)."""
+        c, w = np.array(self.current_nw_mps), np.array(self.wind_nw_mps)
+        ch, sh = math.cos(self.heading0_rad), math.sin(self.heading0_rad)
+        ex, ey = np.array([ch, -sh]), np.array([sh, ch])
+        return c, w, ex, ey, self._c, 0.5 * RHO_AIR * self._c["WIND_CDA"]
+
     def _drift_velocity(self) -> NDArray:
         """Steady drift velocity over ground (North, West; m/s) in calm water: water drag on the
         velocity relative to the current balances air drag on the velocity relative to the wind."""
         from scipy.optimize import fsolve
 
-        c, w = np.array(self.current_nw_mps), np.array(self.wind_nw_mps)
-        ch, sh = math.cos(self.heading0_rad), math.sin(self.heading0_rad)
-        ex, ey = np.array([ch, -sh]), np.array([sh, ch])        # hull x, y axes in (North, West)
-        k = self._c
-        kw = 0.5 * RHO_AIR * k["WIND_CDA"]
+        c, w, ex, ey, k, kw = self._calm_water()
 
         def net(v):
             r = v - c
@@ -905,11 +910,7 @@ class Boat(MujocoVehicle):
         thrust; the current alone and no thrust if it has no solution (then the speed loop finds it)."""
         from scipy.optimize import fsolve
 
-        c, w = np.array(self.current_nw_mps), np.array(self.wind_nw_mps)
-        ch, sh = math.cos(self.heading0_rad), math.sin(self.heading0_rad)
-        ex, ey = np.array([ch, -sh]), np.array([sh, ch])        # hull x, y axes in (North, West)
-        k = self._c
-        kw = 0.5 * RHO_AIR * k["WIND_CDA"]
+        c, w, ex, ey, k, kw = self._calm_water()
 
         def net(x):
             vb, thrust = x
