@@ -22,10 +22,11 @@ import inspect
 import math
 import re
 import tomllib
+import types
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal, get_args
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import tomli_w
 from pydantic import (
@@ -397,10 +398,27 @@ def _is_bool_field(annotation: Any) -> bool:
     return annotation is bool or (bool in get_args(annotation) and not {int, float, str} & set(get_args(annotation)))
 
 
+def _number_kind(annotation: Any) -> str | None:
+    """``"number"`` / ``"whole number"`` for a float / int field (``X | None`` and ``Annotated``
+    included), ``"numbers"`` for a list or tuple of them, else None."""
+    while get_origin(annotation) is Annotated:
+        annotation = get_args(annotation)[0]
+    args = [a for a in get_args(annotation) if a is not type(None)]
+    if get_origin(annotation) in (Union, types.UnionType) and len(args) == 1:
+        return _number_kind(args[0])
+    if annotation in (int, float):
+        return "whole number" if annotation is int else "number"
+    if get_origin(annotation) in (list, tuple) and args and all(_number_kind(a) in ("number", "whole number")
+                                                                for a in args if a is not Ellipsis):
+        return "numbers"
+    return None
+
+
 def strict_bools(model: Any, data: Any, prefix: str) -> None:
     """Refuse a boolean key given as anything but ``true`` / ``false`` (pydantic's lax mode would take
     ``"yes"``, ``"off"``, ``1`` ...): every bool field of the validated ``model`` (a pydantic model,
-    its nested models and lists of models) against its value in the TOML table ``data``.
+    its nested models and lists of models) against its value in the TOML table ``data``; and the
+    reverse, ``true`` / ``false`` given for a number (lax mode would take ``duration_s = true`` for 1 s).
 
     Raises
     ------
@@ -418,6 +436,11 @@ def strict_bools(model: Any, data: Any, prefix: str) -> None:
             if given is not None and not isinstance(given, bool):
                 raise ConfigError(f"{path} must be true or false, got {format_value(given)}", path)
             continue
+        kind = _number_kind(info.annotation)
+        if kind is not None and (isinstance(given, bool) or (
+                kind == "numbers" and isinstance(given, list) and any(isinstance(g, bool) for g in given))):
+            what = f"a {kind}" if kind != "numbers" else "a list of numbers"
+            raise ConfigError(f"{path} must be {what}, got {format_value(given)}", path)
         value = getattr(model, name, None)
         if isinstance(value, BaseModel):
             strict_bools(value, given, path)
@@ -467,8 +490,11 @@ def validate_scenario(raw: dict, source: str = "<scenario>") -> Scenario:
     for sec in ("vehicle", "imu", "strategy"):
         if sec not in raw:
             raise ConfigError(f"[{sec}]: missing required section", sec)
-    top = _validate(TopLevel, {k: raw[k] for k in ("name", "duration_s", "seed", "description") if k in raw}, "")
+    top_raw = {k: raw[k] for k in ("name", "duration_s", "seed", "description") if k in raw}
+    top = _validate(TopLevel, top_raw, "")
+    strict_bools(top, top_raw, "")
     site = _validate(SiteConfig, raw.get("site"), "site")
+    strict_bools(site, raw.get("site"), "site")
 
     veh = raw["vehicle"]
     if not isinstance(veh, dict):
@@ -496,6 +522,7 @@ def validate_scenario(raw: dict, source: str = "<scenario>") -> Scenario:
     strategy, options = _validate_strategy(raw["strategy"])
     expect = _validate(ExpectConfig, raw["expect"], "expect") if "expect" in raw else None
     sim = _validate(SimulationConfig, raw.get("simulation"), "simulation")
+    strict_bools(sim, raw.get("simulation"), "simulation")
     strict_bools(imu, raw["imu"], "imu")
     for s in present:
         strict_bools(aiding[s], raw[s], s)
@@ -512,6 +539,9 @@ def validate_scenario(raw: dict, source: str = "<scenario>") -> Scenario:
         raise ConfigError(f"imu.rate_hz = {imu.rate_hz:g} must divide the physics rate {physics_hz:g} Hz", "imu.rate_hz")
     steps_per_chunk = physics_hz * sim.chunk_s
     imu_per_chunk = imu.rate_hz * sim.chunk_s
+    if round(imu_per_chunk) < 1:
+        raise ConfigError(f"imu.rate_hz = {imu.rate_hz:g} gives no sample in a chunk of simulation.chunk_s = "
+                          f"{sim.chunk_s:g} s: it must be at least {1 / sim.chunk_s:g} Hz", "imu.rate_hz")
     if abs(steps_per_chunk - round(steps_per_chunk)) > 1e-6 or abs(imu_per_chunk - round(imu_per_chunk)) > 1e-6:
         raise ConfigError(f"simulation.chunk_s = {sim.chunk_s:g} must hold whole physics steps and IMU samples",
                           "simulation.chunk_s")

@@ -165,6 +165,32 @@ def test_booleans_are_strict(capsys, write_scenario, label, sections, key):
     assert "true or false" in line
 
 
+NUMBER_CASES = [
+    ("duration", {"duration_s": True}, "duration_s"),
+    ("seed", {"seed": True}, "seed"),
+    ("site", {"site": {"lat_deg": True}}, "site.lat_deg"),
+    ("vehicle", {"vehicle": {"kind": "car", "heading_deg": False}}, "vehicle.heading_deg"),
+    ("aiding", {"strategy": {"method": "gnss-inmotion"}, "gnss": {"rate_hz": True}}, "gnss.rate_hz"),
+    ("list item", {"imu": {"grade": "consumer", "gyro": {"bias_dph": [True, 1.0, 2.0]}}}, "imu.gyro.bias_dph[0]"),
+    ("simulation", {"simulation": {"chunk_s": True}}, "simulation.chunk_s"),
+]
+
+
+@pytest.mark.parametrize("label,sections,key", NUMBER_CASES, ids=[c[0] for c in NUMBER_CASES])
+def test_a_boolean_is_not_a_number(capsys, write_scenario, label, sections, key):
+    """pydantic's lax mode takes ``true`` for 1: ``duration_s = true`` would run for 1 s."""
+    p = write_scenario(scenario_dict(**sections))
+    line = _one_line(*_run(capsys, ["run", str(p)]), str(p), key)
+    assert "number" in line and ("True" in line or "False" in line)
+
+
+def test_an_imu_rate_below_one_sample_a_chunk(capsys, write_scenario):
+    p = write_scenario(scenario_dict())
+    line = _one_line(*_run(capsys, ["run", str(p), "--set", "imu.rate_hz=1e-300"]), str(p), "imu.rate_hz",
+                     "simulation.chunk_s")
+    assert "at least 1 Hz" in line
+
+
 def test_true_booleans_still_accepted(write_scenario):
     from alignlab.envs.scenario.schema import load_scenario
 
