@@ -290,17 +290,20 @@ def search(scenario: str | Path | Mapping, *, budget_s: float = 120.0, trials: i
         raise ConfigError(f"--budget-s must be a number in [10, 86400], got {budget_s!r}", "--budget-s")
     if backend not in ("local", "ray"):
         raise ConfigError(f"--backend must be local or ray, got {backend!r}", "--backend")
-    if isinstance(scenario, Mapping):
-        user_raw = copy.deepcopy(dict(scenario))
-    else:
-        user_raw = load_toml(resolve_scenario_path(scenario))
-    kind = (user_raw.get("vehicle") or {}).get("kind") if isinstance(user_raw.get("vehicle"), dict) else None
-    if kind not in T.PRIMITIVE_DEFAULTS:
-        raise ConfigError(f"vehicle.kind must be one of {', '.join(T.PRIMITIVE_DEFAULTS)}, got {kind!r}",
-                          "vehicle.kind")
-    raw = env_scenario_raw(kind, user_raw, sets, budget_s, 1.0)
-    raw.pop("expect", None)
-    sc = validate_scenario(copy.deepcopy(raw))
+    src = None if isinstance(scenario, Mapping) else str(scenario)
+    try:
+        user_raw = copy.deepcopy(dict(scenario)) if src is None else load_toml(resolve_scenario_path(scenario))
+        kind = (user_raw.get("vehicle") or {}).get("kind") if isinstance(user_raw.get("vehicle"), dict) else None
+        if kind not in T.PRIMITIVE_DEFAULTS:
+            raise ConfigError(f"vehicle.kind must be one of {', '.join(T.PRIMITIVE_DEFAULTS)}, got {kind!r}",
+                              "vehicle.kind")
+        raw = env_scenario_raw(kind, user_raw, sets, budget_s, 1.0)
+        raw.pop("expect", None)
+        sc = validate_scenario(copy.deepcopy(raw))
+    except ConfigError as e:                      # the message names the file, as `alignlab run`'s does
+        if src is None or str(e).startswith(f"{src}: "):
+            raise
+        raise ConfigError(f"{src}: {e}", e.key) from None
     ref = T.heading_reference_deg(sc) if heading_ref_deg is None else float(heading_ref_deg)
     setup = SearchSetup(raw=raw, budget_s=float(budget_s), weights=T.RewardWeights.from_any(weights),
                         heading_ref_deg=ref, aligned_sigma_deg=2.0 * ref if aligned_sigma_deg is None

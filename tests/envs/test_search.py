@@ -122,6 +122,16 @@ def test_cli_bad_input_exit_2(capsys):
     assert "reward_weights.speed: unknown term" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("text,what", [("", "vehicle.kind"), ("x = [", "not valid TOML"),
+                                       ("name = 'b'\nduration_s = 10\n[vehicle]\nkind = 'car'\n[imu]\ngrade = 'x'\n[strategy]\n", "imu.grade")])
+def test_cli_bad_scenario_names_the_file(capsys, tmp_path, text, what):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    assert main(["search", str(p), "--trials", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"alignlab search: {p}: ") and what in err[0], err
+
+
 def test_heading_reference_follows_the_sensors():
     mems = load_scenario(MEMS)
     nav = load_scenario(NAV)
