@@ -1384,7 +1384,10 @@ class _FineStrategy(Strategy):
         if f is None:
             roll, pitch, s = self._level()
             heading, sh = _NAN, _NAN
-            if "given" in self.sources:
+            if "given" in self.sources and not self._moved:
+                # the given heading is the start's: once the vehicle has moved (turned) it says nothing of now
+                # (population seed 41 member 80, a consumer quadrotor that never levelled in its gusty hover,
+                # then turned by -45 deg: 11.4 deg off at the given 0.52 deg sigma)
                 heading = math.radians(self.options.initial_heading_deg) % TWO_PI
                 sh = math.radians(self.options.initial_heading_sigma_deg)
             elif self._coarse is not None and not self._moved:

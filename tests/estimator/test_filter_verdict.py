@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pytest
 
-from alignlab.envs.run.runner import Run
+from alignlab.envs.run.runner import Run, simulate_truth
 from alignlab.envs.scenario.schema import validate_scenario
 from alignlab.envs.tools.population_sampler import population_scenario
 
@@ -58,3 +58,15 @@ def test_filter_started_from_the_track_after_moving_stays_valid():
     f = r.run()["final"]
     assert r.last_estimate.extra["phase"] == "fine"
     assert not any(w.startswith("filter never started") for w in f["warnings"])
+
+
+@pytest.mark.slow
+def test_a_given_heading_is_not_reported_after_the_vehicle_moved_unaligned():
+    # population seed 41 member 80: gnss-inmotion on a consumer quadrotor with a given heading (0.52 deg);
+    # in draw 2 its gusty hover never levelled, then it turned by -45 deg: the result gave the start's heading
+    # as the end's, 11.4 deg off at the given 0.52 deg sigma (invalid, but a figure no one can use)
+    sc = validate_scenario(population_scenario(41, 80))
+    r = Run(sc, run_index=2, truth=simulate_truth(sc, 0))       # the Monte Carlo's draw 2 (truth of run 0)
+    f = r.run()["final"]
+    assert r.last_estimate.extra["phase"] == "coarse" and f["valid"] is False
+    assert f["heading_error_deg"] is None and f["heading_sigma_deg"] is None
