@@ -539,12 +539,12 @@ def validate_scenario(raw: dict, source: str = "<scenario>") -> Scenario:
         raise ConfigError(f"imu.rate_hz = {imu.rate_hz:g} must divide the physics rate {physics_hz:g} Hz", "imu.rate_hz")
     steps_per_chunk = physics_hz * sim.chunk_s
     imu_per_chunk = imu.rate_hz * sim.chunk_s
-    if round(imu_per_chunk) < 1:
-        raise ConfigError(f"imu.rate_hz = {imu.rate_hz:g} gives no sample in a chunk of simulation.chunk_s = "
-                          f"{sim.chunk_s:g} s: it must be at least {1 / sim.chunk_s:g} Hz", "imu.rate_hz")
     if abs(steps_per_chunk - round(steps_per_chunk)) > 1e-6 or abs(imu_per_chunk - round(imu_per_chunk)) > 1e-6:
         raise ConfigError(f"simulation.chunk_s = {sim.chunk_s:g} must hold whole physics steps and IMU samples",
                           "simulation.chunk_s")
+    if round(imu_per_chunk) < 1:
+        raise ConfigError(f"imu.rate_hz = {imu.rate_hz:g} gives no sample in a chunk of simulation.chunk_s = "
+                          f"{sim.chunk_s:g} s: it must be at least {1 / sim.chunk_s:g} Hz", "imu.rate_hz")
 
     # the vehicle can do the plan (and its options fit the physics rate): before anything is built
     check_control_rate(kind, physics_hz, derived_from_imu_hz=None if sim.physics_hz else imu.rate_hz)
