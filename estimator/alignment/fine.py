@@ -330,6 +330,16 @@ def _aids_say_moving(w: Window, aids: Mapping[str, Any]) -> bool:
     return False
 
 
+def _level_sigma(e, T: float, g: float) -> float:
+    """rad -- one-sigma of a level from ``T`` s of still specific force (Eq. 2-4): the accelerometer bias, its
+    white noise averaged over the stretch, and the triad's misalignment, whose off-diagonal element ``m`` reads
+    ``m g`` of gravity on a horizontal axis, a tilt of ``m`` rad (as the coarse level's sigma,
+    :func:`~alignlab.estimator.alignment.coarse._tilt_sigma`).  Left out, a consumer IMU's 10 mrad (0.57 deg)
+    was missing from its tilt prior: with a 0.5 mg accelerometer bias the boat of population seed 23 member 206
+    started its filter 0.59 deg off in roll at a 0.031 deg level sigma and ended at roll NRMS 4.4."""
+    return math.sqrt((e.accel_bias_total_mps2**2 + e.accel_vrw_mpsps**2 / T) / g**2 + e.accel_misalignment_rad**2)
+
+
 def _dvl_says_moving(w: Window, aids: Mapping[str, Any]) -> bool:
     """A DVL velocity over ground in the window beyond 0.05 m/s and three times its noise: a boat
     carried by a current (or drifting) looks still to the IMU, a zero-velocity update there would
@@ -667,8 +677,7 @@ class _FineStrategy(Strategy):
         if self._lev_T <= 0:
             return _NAN, _NAN, _NAN
         f = self._lev_f / self._lev_T
-        e = self.ctx.imu_errors
-        s = math.hypot(e.accel_bias_total_mps2, e.accel_vrw_mpsps / math.sqrt(self._lev_T)) / self.g
+        s = _level_sigma(self.ctx.imu_errors, self._lev_T, self.g)
         if at != "mean":
             lt = self._lev_turn
             t_at = self._t_block_end if at == "end" else self._t_block_start
@@ -1629,7 +1638,7 @@ class StaticFine(_FineStrategy):
         _, _, heading = dcm_to_euler(C)
         dx[6:9] = dcm_to_rotvec(euler_to_dcm(roll, pitch, float(heading)) @ C.T)
         e = self.ctx.imu_errors
-        s_lev = math.hypot(e.accel_bias_total_mps2, e.accel_vrw_mpsps / math.sqrt(max(w.T, 1e-3))) / self.g
+        s_lev = _level_sigma(e, max(w.T, 1e-3), self.g)
         s_tilt = max(PRIOR_INFLATION * s_lev, math.radians(0.5))
         s_head = float(np.sqrt(f.P[f.layout["att"], f.layout["att"]][2, 2]))
         f.reinitialise(dx, {"pos": s_pos, "vel": REINIT_VELOCITY_SIGMA_MPS, "att": [s_tilt, s_tilt, s_head],

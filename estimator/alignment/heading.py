@@ -321,12 +321,15 @@ class DualAntennaHeading(_AidedStrategy):
         self.block = b
 
     def _tilt_sigma(self, T: float, g: float) -> float:
-        """rad -- one-sigma of the inertial-frame vertical: accelerometer bias and noise over the window, and the
+        """rad -- one-sigma of the inertial-frame vertical: accelerometer bias and noise over the window, the triad's
+        misalignment (as the level's, :func:`~alignlab.estimator.alignment.coarse._tilt_sigma`), and the
         velocity the waves (or sway) leave in the mean specific force, ``sqrt(2) sigma_v / (g T)`` with
         ``sigma_v`` the RMS of the integrated specific force about a quadratic in time (gravity turning with
         the Earth is quadratic)."""
         e = self.ctx.imu_errors
-        s = math.hypot(e.accel_bias_total_mps2, e.accel_vrw_mpsps / math.sqrt(T)) / g
+        # the triad's misalignment too: an off-diagonal element m reads m g of gravity on a horizontal axis
+        s = math.hypot(math.hypot(e.accel_bias_total_mps2, e.accel_vrw_mpsps / math.sqrt(T)) / g,
+                       e.accel_misalignment_rad)
         V = np.asarray(self._V_ends)
         if len(V) >= 5:
             tau = V[:, 0] / T
