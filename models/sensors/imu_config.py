@@ -59,6 +59,12 @@ from alignlab.models.sensors.imu_front import SAMPLING_MODES
 
 NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
+#: the white noises and scale factors have upper bounds far beyond any real part (the catalog's consumer MEMS,
+#: BMI088: 0.84 deg/sqrt(h), 175 ug/sqrt(Hz), 1 %): 1000 deg/sqrt(h), 1e5 ug/sqrt(Hz) and 100 %.  Beyond them the
+#: filter's covariance overflowed (arw_dpsh = 1e20: a singular matrix inside the run instead of a line naming the key)
+GyroNoise = Annotated[float, Field(ge=0.0, le=1000.0, allow_inf_nan=False)]
+AccelNoise = Annotated[float, Field(ge=0.0, le=1e5, allow_inf_nan=False)]
+ScaleFactor = Annotated[float, Field(ge=0.0, le=1e6, allow_inf_nan=False)]
 Vec3 = Annotated[list[Annotated[float, Field(allow_inf_nan=False)]], Field(min_length=3, max_length=3, description="F, L, U")]
 
 
@@ -88,8 +94,8 @@ class GyroConfig(_Strict):
     bias_repeatability_dph: NonNeg
     bias_instability_dph: NonNeg
     bias_corr_time_s: NonNeg
-    arw_dpsh: NonNeg
-    scale_factor_ppm: NonNeg
+    arw_dpsh: GyroNoise
+    scale_factor_ppm: ScaleFactor
     misalignment_mrad: NonNeg
     bias_dph: Vec3 | None = None
     bias_drift_dphps: Vec3 | None = None
@@ -143,8 +149,8 @@ class AccelConfig(_Strict):
     bias_repeatability_mg: NonNeg
     bias_instability_mg: NonNeg
     bias_corr_time_s: NonNeg
-    vrw_ugpsqhz: NonNeg
-    scale_factor_ppm: NonNeg
+    vrw_ugpsqhz: AccelNoise
+    scale_factor_ppm: ScaleFactor
     misalignment_mrad: NonNeg
     bias_mg: Vec3 | None = None
     bias_drift_mgps: Vec3 | None = None

@@ -29,6 +29,13 @@ CASES = [
      "manoeuvre[1].accelerate.over_s"),
     ("unknown grade", scenario_dict(imu={"grade": "military"}), "imu.grade"),
     ("a seed beyond the integers", {**scenario_dict(), "seed": 1e30}, "seed must be an integer below 2^63, got 1e+30"),
+    # beyond any real part: the filter's covariance overflowed inside the run (a singular-matrix traceback)
+    ("absurd gyro noise", scenario_dict(imu={"grade": "navigation", "gyro": {"arw_dpsh": 1e20}}),
+     "imu.gyro.arw_dpsh must be <= 1000"),
+    ("absurd accelerometer noise", scenario_dict(imu={"grade": "navigation", "accel": {"vrw_ugpsqhz": 1e20}}),
+     "imu.accel.vrw_ugpsqhz must be <= 100000"),
+    ("absurd scale factor", scenario_dict(imu={"grade": "navigation", "gyro": {"scale_factor_ppm": 1e20}}),
+     "imu.gyro.scale_factor_ppm must be <= 1e+06"),
 ]
 
 
