@@ -120,8 +120,10 @@ class GnssConfig(_Timed):
 
     preset: Literal["sps", "rtk"] = "sps"
     rate_hz: float = Field(5.0, gt=0.0, le=100.0)
-    horizontal_sigma_m: float = Field(ge=0.0)
-    vertical_sigma_m: float = Field(ge=0.0)
+    # at most 1 km: far beyond any fix's error (SPS ~2-5 m), and a fix drawn 1e20 m off put the filter's start
+    # at latitude -4e14 deg
+    horizontal_sigma_m: float = Field(ge=0.0, le=1000.0)
+    vertical_sigma_m: float = Field(ge=0.0, le=1000.0)
     velocity_sigma_mps: float = Field(ge=0.0)
     correlation_time_s: float = Field(ge=0.0)
     correlated_fraction: float = Field(ge=0.0, le=1.0)

@@ -34,6 +34,8 @@ CASES = [
      "imu.gyro.arw_dpsh must be <= 1000"),
     ("absurd accelerometer noise", scenario_dict(imu={"grade": "navigation", "accel": {"vrw_ugpsqhz": 1e20}}),
      "imu.accel.vrw_ugpsqhz must be <= 100000"),
+    ("absurd GNSS noise", scenario_dict(gnss={"rate_hz": 5, "horizontal_sigma_m": 1e20}),
+     "gnss.horizontal_sigma_m must be <= 1000"),
     ("absurd scale factor", scenario_dict(imu={"grade": "navigation", "gyro": {"scale_factor_ppm": 1e20}}),
      "imu.gyro.scale_factor_ppm must be <= 1e+06"),
 ]
