@@ -334,9 +334,9 @@ def _level_sigma(e, T: float, g: float) -> float:
     """rad -- one-sigma of a level from ``T`` s of still specific force (Eq. 2-4): the accelerometer bias, its
     white noise averaged over the stretch, and the triad's misalignment, whose off-diagonal element ``m`` reads
     ``m g`` of gravity on a horizontal axis, a tilt of ``m`` rad (as the coarse level's sigma,
-    :func:`~alignlab.estimator.alignment.coarse._tilt_sigma`).  Left out, a consumer IMU's 10 mrad (0.57 deg)
-    was missing from its tilt prior: with a 0.5 mg accelerometer bias the boat of population seed 23 member 206
-    started its filter 0.59 deg off in roll at a 0.031 deg level sigma and ended at roll NRMS 4.4."""
+    :func:`~alignlab.estimator.alignment.coarse._tilt_sigma`).  Left out, a consumer IMU's 10 mrad (0.57 deg) was
+    missing: a consumer car with a 0.5 mg accelerometer waiting for motion reported its level at 0.03 deg, valid,
+    0.6 deg off (roll NRMS 17 over 24 draws; tests/estimator/test_level_misalignment.py)."""
     return math.sqrt((e.accel_bias_total_mps2**2 + e.accel_vrw_mpsps**2 / T) / g**2 + e.accel_misalignment_rad**2)
 
 
