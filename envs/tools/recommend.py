@@ -282,9 +282,11 @@ def recommend(sc: Scenario, constraints: Constraints) -> list[Candidate]:
             how = "same time, smaller or equal prediction first" if x.time_s == best.time_s else \
                 f"placed on time: {x.time_s:g} s vs {best.time_s:g} s"
             x.reasons.insert(0, f"equivalent to {best.method} (within 25 %: {x.heading_deg:.3g} deg); {how}")
-        else:
+        elif best.heading_deg > 0:
             x.reasons.insert(0, f"{x.heading_deg / best.heading_deg:.3g} x the heading error of {best.method} "
                                 f"({x.heading_deg:.3g} deg)")
+        else:                    # the best predicts no error at all (error-free sensors): no ratio to give
+            x.reasons.insert(0, f"{x.heading_deg:.3g} deg against {best.method}'s 0 deg")
         x.reasons.append("Table 2: " + TABLE2.get(x.method, ""))
     order = {"no heading": 0, "not allowed": 1, "impossible": 2}
     rest = sorted((x for x in cands if x.status != "ok"), key=lambda x: (order[x.status], x.method))

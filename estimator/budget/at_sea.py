@@ -182,6 +182,8 @@ def heading_sigma_timeline(inp: AtSeaInputs, step_s: float | None = None) -> tup
         ok = np.nonzero(coarse_sigmas(inp, tt)[1] < _MAX_START_HEADING_RAD)[0]
         t0 = float(tt[ok[0]]) if len(ok) else math.inf
     t_c = np.arange(1.0, min(t0, T) + 1e-9, 1.0)
+    if len(t_c) == 0:       # less than a second of coarse stage: its end alone (`recommend` asked at 0.5 s)
+        t_c = np.array([max(min(t0, T), 1e-3)])
     _, s_c = coarse_sigmas(inp, t_c)
     if T <= t0:
         return t_c, s_c

@@ -120,3 +120,18 @@ def test_a_static_prediction_the_budget_cannot_complete_ranks_after_the_complete
         assert order.index(m) > 0
     code, d = _rank(capsys, ["parked-gyrocompass"])
     assert all(c["not_predicted"] == [] for c in d["candidates"] if c["status"] == "ok")
+
+
+@pytest.mark.parametrize("scenario,sets", [
+    # a 40 s ship: the at-sea budget asked for the heading within a second of its start, an empty timeline
+    (str(Path("envs/scenario/builtin/marine/ship-dual-antenna-sps.toml")), ["duration_s=40"]),
+    # error-free sensors: the best prediction is 0 deg, and the others were ranked by a ratio to it
+    (str(Path("envs/scenario/builtin/paper/north-accel-bias-derivative.toml")), ["duration_s=40"]),
+], ids=["short-ship", "ideal-imu"])
+def test_recommend_off_the_examples_does_not_crash(capsys, scenario, sets):
+    # found by mutating built-in scenarios (session 17): both exited 1 with a traceback
+    root = Path(__file__).resolve().parents[2]
+    argv = ["recommend", str(root / scenario), "--json"] + [a for s in sets for a in ("--set", s)]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out
